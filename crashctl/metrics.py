@@ -1,0 +1,239 @@
+"""Crash metrics computed from kinematics, for measured pulses and models alike.
+
+All functions take sampled kinematics (time, crush, velocity, acceleration in
+SI units, DESIGN conventions: crush toward the barrier, velocity starting at
+the impact speed ``v0 > 0``, acceleration negative while the car is stopped).
+Events are located between samples: the velocity zero (time of maximum crush)
+by a cubic Hermite interpolant that uses the acceleration as the velocity's
+slope, the end of deceleration (separation) by linear interpolation, so the
+metrics do not jump from sample to sample.
+"""
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .units import G0
+
+__all__ = ["CrashMetrics", "crash_metrics", "time_of_max_crush", "separation_time",
+           "hermite_interpolate"]
+
+
+@dataclass(frozen=True)
+class CrashMetrics:
+    """Metrics of one crash (DESIGN §4). SI units; NaN where an event does not occur.
+
+    Attributes
+    ----------
+    v0 : float
+        Impact speed [m/s].
+    mass : float or None
+        Mass [kg] used for the energies (None if unknown).
+    max_crush : float
+        Maximum dynamic crush C [m]: the crush at the first velocity zero.
+    time_of_max_crush : float
+        t_m [s].
+    separation_time : float
+        First time after t_m where the deceleration ends [s].
+    rebound_velocity : float
+        Velocity at separation [m/s] (negative: away from the barrier).
+    restitution : float
+        e = |v'| / v0.
+    delta_v : float
+        v0 + |v'| [m/s].
+    peak_deceleration : float
+        Largest deceleration (positive) over the contact phase [m/s²].
+    time_of_peak_deceleration : float
+        Its time [s].
+    mean_deceleration : float
+        delta_v / separation_time [m/s²].
+    energy_absorbed : float
+        ΔE = ½ m v0² [J] (NaN if the mass is unknown).
+    energy_dissipated : float
+        ΔE' = (1 − e²) ΔE [J].
+    """
+
+    v0: float
+    mass: float | None
+    max_crush: float
+    time_of_max_crush: float
+    separation_time: float
+    rebound_velocity: float
+    restitution: float
+    delta_v: float
+    peak_deceleration: float
+    time_of_peak_deceleration: float
+    mean_deceleration: float
+    energy_absorbed: float
+    energy_dissipated: float
+
+    @property
+    def peak_deceleration_g(self):
+        """Peak deceleration in g."""
+        return self.peak_deceleration / G0
+
+    def as_dict(self):
+        """The metrics as a plain dict of floats (JSON-ready; NaN stays NaN)."""
+        return asdict(self)
+
+
+def hermite_interpolate(t0, t1, y0, y1, d0, d1, tq):
+    """Evaluate the cubic Hermite interpolant of (y, dy/dt) on [t0, t1] at `tq`."""
+    h = t1 - t0
+    s = (tq - t0) / h
+    h00 = (1 + 2 * s) * (1 - s) ** 2
+    h10 = s * (1 - s) ** 2
+    h01 = s * s * (3 - 2 * s)
+    h11 = s * s * (s - 1)
+    return h00 * y0 + h10 * h * d0 + h01 * y1 + h11 * h * d1
+
+
+def _first_crossing(y, start, rising):
+    """Index i >= start of the first sign change y[i] -> y[i+1] (None if there is none)."""
+    seg0, seg1 = y[start:-1], y[start + 1:]
+    hit = (seg0 < 0) & (seg1 >= 0) if rising else (seg0 > 0) & (seg1 <= 0)
+    idx = np.flatnonzero(hit)
+    return None if idx.size == 0 else start + int(idx[0])
+
+
+def time_of_max_crush(time, velocity, acceleration=None):
+    """Time of the first velocity zero (maximum dynamic crush) and its sample index.
+
+    Parameters
+    ----------
+    time, velocity : array_like
+        Samples [s], [m/s]; the velocity starts positive.
+    acceleration : array_like, optional
+        dv/dt [m/s²]; when given, the zero is located on the cubic Hermite
+        interpolant of the velocity, otherwise by linear interpolation.
+
+    Returns
+    -------
+    t_m : float
+        NaN if the velocity never reaches zero in the record.
+    index : int or None
+        The sample i with time[i] <= t_m < time[i + 1].
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.linspace(0, 2, 21)
+    >>> round(time_of_max_crush(t, np.cos(t), -np.sin(t))[0], 6)
+    1.570796
+    """
+    time = np.asarray(time, dtype=float)
+    v = np.asarray(velocity, dtype=float)
+    i = _first_crossing(v, 0, rising=False)
+    if i is None:
+        return np.nan, None
+    t0, t1, v0, v1 = time[i], time[i + 1], v[i], v[i + 1]
+    tz = t0 + (t1 - t0) * v0 / (v0 - v1)
+    if acceleration is not None and v0 != v1:
+        a = np.asarray(acceleration, dtype=float)
+        # Newton on the Hermite cubic, bracketed in [t0, t1]; it is monotone there
+        # for any smooth signal sampled finely enough, a few steps reach machine precision.
+        lo, hi = t0, t1
+        for _ in range(30):
+            h = t1 - t0
+            s = (tz - t0) / h
+            f = hermite_interpolate(t0, t1, v0, v1, a[i], a[i + 1], tz)
+            df = ((6 * s * s - 6 * s) * v0 + (3 * s * s - 4 * s + 1) * h * a[i]
+                  + (6 * s - 6 * s * s) * v1 + (3 * s * s - 2 * s) * h * a[i + 1]) / h
+            if f > 0:
+                lo = tz
+            else:
+                hi = tz
+            step = f / df if df != 0 else 0.0
+            new = tz - step
+            if not (lo <= new <= hi) or df == 0:
+                new = 0.5 * (lo + hi)
+            if abs(new - tz) <= 1e-15 * max(abs(tz), 1e-300):
+                tz = new
+                break
+            tz = new
+    return float(tz), i
+
+
+def separation_time(time, acceleration, start=0):
+    """First time at or after sample `start` where the acceleration rises through zero.
+
+    This is the end of contact with the barrier: the deceleration has ended.
+    Returns ``(t_sep, index)``; ``(nan, None)`` if it does not happen in the record.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.linspace(0, 4, 41)
+    >>> round(separation_time(t, -np.sin(t))[0], 3)
+    3.142
+    """
+    time = np.asarray(time, dtype=float)
+    a = np.asarray(acceleration, dtype=float)
+    i = _first_crossing(a, start, rising=True)
+    if i is None:
+        return np.nan, None
+    tz = time[i] + (time[i + 1] - time[i]) * (-a[i]) / (a[i + 1] - a[i])
+    return float(tz), i
+
+
+def crash_metrics(time, crush, velocity, acceleration, v0=None, mass=None):
+    """Compute the crash metrics of DESIGN §4 from sampled kinematics.
+
+    Parameters
+    ----------
+    time : array_like
+        Time [s], increasing, starting at first contact.
+    crush, velocity, acceleration : array_like
+        Crush [m], velocity [m/s], acceleration [m/s²] at `time`.
+    v0 : float, optional
+        Impact speed [m/s]; default ``velocity[0]``.
+    mass : float, optional
+        Mass [kg] for the energies.
+
+    Returns
+    -------
+    CrashMetrics
+
+    Examples
+    --------
+    A spring-mass model, x = (v0/w) sin(w t), rebounds elastically:
+
+    >>> import numpy as np
+    >>> w, v0 = 20.0, 10.0
+    >>> t = np.linspace(0, 0.3, 3001)
+    >>> m = crash_metrics(t, v0 / w * np.sin(w * t), v0 * np.cos(w * t),
+    ...                   -v0 * w * np.sin(w * t), mass=1000.0)
+    >>> round(m.max_crush, 6), round(m.time_of_max_crush, 6), round(m.restitution, 4)
+    (0.5, 0.07854, 1.0)
+    """
+    time = np.asarray(time, dtype=float)
+    x = np.asarray(crush, dtype=float)
+    v = np.asarray(velocity, dtype=float)
+    a = np.asarray(acceleration, dtype=float)
+    v0 = float(v[0]) if v0 is None else float(v0)
+    t_m, i = time_of_max_crush(time, v, a)
+    if i is None:
+        c_max = t_sep = v_reb = np.nan
+        j = None
+    else:
+        # crush at t_m on the Hermite interpolant of x with slope v (same order as t_m itself)
+        c_max = float(hermite_interpolate(time[i], time[i + 1], x[i], x[i + 1], v[i], v[i + 1], t_m))
+        t_sep, j = separation_time(time, a, start=i)
+        if j is None:
+            v_reb = np.nan
+        else:
+            v_reb = float(hermite_interpolate(time[j], time[j + 1], v[j], v[j + 1],
+                                              a[j], a[j + 1], t_sep))
+    e = abs(v_reb) / v0 if np.isfinite(v_reb) else np.nan
+    stop = len(time) if j is None else j + 2
+    k = int(np.argmin(a[:stop]))
+    peak, t_peak = float(-a[k]), float(time[k])
+    dv = v0 + abs(v_reb) if np.isfinite(v_reb) else np.nan
+    mean_dec = dv / (t_sep - time[0]) if np.isfinite(t_sep) else np.nan
+    e_abs = 0.5 * float(mass) * v0 ** 2 if mass is not None else np.nan
+    return CrashMetrics(
+        v0=v0, mass=None if mass is None else float(mass), max_crush=c_max,
+        time_of_max_crush=t_m, separation_time=t_sep, rebound_velocity=v_reb,
+        restitution=e, delta_v=dv, peak_deceleration=peak, time_of_peak_deceleration=t_peak,
+        mean_deceleration=mean_dec, energy_absorbed=e_abs,
+        energy_dissipated=(1 - e ** 2) * e_abs if np.isfinite(e) else np.nan)

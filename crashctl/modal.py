@@ -1,0 +1,326 @@
+"""Exact modal solution of linear crash models, vectorised over models and times.
+
+A free linear model ``z' = A z`` started from ``z(0) = z0`` has the output
+``y(t) = C exp(A t) z0``. With the eigenvalues ``p_1 .. p_n`` of ``A`` this is
+the residue (partial-fraction) expansion
+
+    y(t) = sum_i R_i exp(p_i t),  R_i = C prod_{j != i} (A - p_j I) z0 / prod_{j != i} (p_i - p_j),
+
+which is exact but loses accuracy as two poles approach each other and breaks
+down at a repeated pole. For those models the same interpolation is written in
+Newton form,
+
+    y(t) = sum_k g[p_1 .. p_k](t) C prod_{j < k} (A - p_j I) z0,
+
+with divided differences ``g[...]`` of ``s -> exp(s t)`` computed stably (a
+Taylor series about the cluster's centre where poles are closer than ``1/t``),
+which is exact for every pole configuration: distinct, complex, repeated.
+
+The functions here are pure numpy; every array argument may carry leading
+batch dimensions (one per parameter set), so thousands of models are
+evaluated at once.
+"""
+
+import math
+
+import numpy as np
+
+__all__ = ["eigenvalues", "modal_response", "residues", "pole_case", "exp_divided_differences"]
+
+#: relative pole gap below which the Newton (confluent-safe) form is used
+CLUSTER_TOL = 1e-3
+_TAYLOR_TERMS = 30
+
+
+def eigenvalues(A):
+    """Eigenvalues of (a stack of) real matrices, sorted by real then imaginary part."""
+    return np.sort(np.linalg.eigvals(np.asarray(A, dtype=float)), axis=-1)
+
+
+def _shifted_products(A, z0, poles, skip=None):
+    """Vectors prod_{j < k} (A - p_j I) z0 for k = 0..n-1 (skip: leave pole `skip` out)."""
+    n = A.shape[-1]
+    vecs = []
+    z = z0.astype(complex)
+    order = [j for j in range(n) if j != skip]
+    for j in order:
+        vecs.append(z)
+        z = np.einsum("...ij,...j->...i", A, z) - poles[..., j, None] * z
+    vecs.append(z)
+    return vecs
+
+
+def residues(A, z0, C, poles=None):
+    """Residues R_i (shape ``(..., n_out, n)``) of ``C (sI - A)^-1 z0`` at distinct poles."""
+    A = np.asarray(A, dtype=float)
+    poles = eigenvalues(A) if poles is None else poles
+    n = A.shape[-1]
+    z0 = np.broadcast_to(np.asarray(z0, dtype=float), A.shape[:-1])
+    cols = []
+    for i in range(n):
+        v = _shifted_products(A, z0, poles, skip=i)[-1]
+        den = np.prod([poles[..., i] - poles[..., j] for j in range(n) if j != i], axis=0) \
+            if n > 1 else np.ones(poles.shape[:-1], complex)
+        cols.append(v / den[..., None])
+    Z = np.stack(cols, axis=-1)  # (..., n_state, n_pole)
+    return np.einsum("...oi,...ip->...op", np.asarray(C, dtype=float), Z)
+
+
+def _relative_gap(poles):
+    n = poles.shape[-1]
+    if n < 2:
+        return np.full(poles.shape[:-1], np.inf)
+    diff = np.abs(poles[..., :, None] - poles[..., None, :])
+    diff[..., np.arange(n), np.arange(n)] = np.inf
+    scale = np.maximum(np.abs(poles).max(axis=-1), np.finfo(float).tiny)
+    return diff.min(axis=(-1, -2)) / scale
+
+
+def _exp_grid(poles, t):
+    """exp(p_i t) for poles (P, n) and times (T,) as (P, n, T).
+
+    On a uniform grid the exponentials are products of two exact exponentials
+    (block start times and in-block offsets), which costs one complex product
+    per point instead of a complex exp, with two roundings of error.
+    """
+    T = t.size
+    steps = np.diff(t)
+    if T > 64 and np.ptp(steps) <= 1e-9 * abs(steps[0]):
+        block = 64
+        nb = -(-T // block)
+        dt = (t[-1] - t[0]) / (T - 1)
+        starts = np.exp(poles[..., None] * (t[0] + dt * block * np.arange(nb)))
+        offsets = np.exp(poles[..., None] * (dt * np.arange(block)))
+        E = (starts[..., :, None] * offsets[..., None, :]).reshape(poles.shape + (nb * block,))
+        return E[..., :T]
+    return np.exp(poles[..., None] * t)
+
+
+def exp_divided_differences(nodes, t):
+    """Leading divided differences g[p_1 .. p_k](t) of ``s -> exp(s t)``, k = 1..n.
+
+    Parameters
+    ----------
+    nodes : ndarray, shape (P, n), complex
+        Nodes, ordered so that close nodes are neighbours (e.g. sorted).
+    t : ndarray, shape (T,)
+        Non-negative times.
+
+    Returns
+    -------
+    ndarray, shape (P, n, T)
+
+    Notes
+    -----
+    Where two end nodes of a run are closer than ``1/t`` the recursive
+    difference quotient would cancel; there the run is evaluated by the Taylor
+    series ``exp(c t) sum_m t^(m+L-1)/(m+L-1)! h_m(p - c)`` about its centre
+    ``c`` (``h_m`` the complete homogeneous symmetric polynomials), which is
+    exact in the confluent limit.
+
+    Examples
+    --------
+    A doubled node gives the derivative, t exp(p t):
+
+    >>> import numpy as np
+    >>> g = exp_divided_differences(np.array([[-2.0 + 0j, -2.0 + 0j]]), np.array([0.5]))
+    >>> bool(np.isclose(g[0, 1, 0].real, 0.5 * np.exp(-1.0)))
+    True
+    """
+    P, n = nodes.shape
+    t = np.asarray(t, dtype=float)
+    table = {(i, i): np.exp(nodes[:, i, None] * t) for i in range(n)}
+    for length in range(2, n + 1):
+        for i in range(n - length + 1):
+            j = i + length - 1
+            d = nodes[:, j] - nodes[:, i]
+            safe = np.where(d == 0, 1.0, d)
+            rec = (table[(i + 1, j)] - table[(i, j - 1)]) / safe[:, None]
+            close = (np.abs(d)[:, None] * t) <= 1.0
+            if close.any():
+                run = nodes[:, i:j + 1]
+                c = run.mean(axis=1)
+                z = run - c[:, None]
+                # h_m(z_1..z_L) by adding one variable at a time
+                h = np.zeros((P, _TAYLOR_TERMS), complex)
+                h[:, 0] = 1.0
+                h_prev = np.zeros_like(h)
+                for var in range(length):
+                    h_prev[:] = h
+                    for m in range(1, _TAYLOR_TERMS):
+                        h[:, m] = h_prev[:, m] + z[:, var] * h[:, m - 1]
+                series = np.zeros((P, t.size), complex)
+                for m in range(_TAYLOR_TERMS - 1, -1, -1):
+                    power = m + length - 1
+                    series = series + h[:, m, None] * (t ** power / math.factorial(power))
+                taylor = np.exp(c[:, None] * t) * series
+                rec = np.where(close, taylor, rec)
+            table[(i, j)] = rec
+    return np.stack([table[(0, k)] for k in range(n)], axis=1)
+
+
+def modal_response(A, z0, C, t, poles=None):
+    """Exact free response ``y(t) = C exp(A t) z0`` of many linear models at once.
+
+    Parameters
+    ----------
+    A : array_like, shape (..., n, n)
+        State matrices (real).
+    z0 : array_like, shape (..., n)
+        Initial states.
+    C : array_like, shape (..., n_out, n)
+        Output matrices.
+    t : array_like, shape (T,)
+        Times [s], ``t >= 0``.
+    poles : ndarray, shape (..., n), optional
+        Eigenvalues of `A` if already known (sorted as `eigenvalues` does).
+
+    Returns
+    -------
+    ndarray, shape (..., n_out, T)
+
+    Examples
+    --------
+    A spring-mass model x'' = -w² x with x(0) = 0, x'(0) = 1:
+
+    >>> import numpy as np
+    >>> A = np.array([[0.0, 1.0], [-4.0, 0.0]])
+    >>> y = modal_response(A, [0.0, 1.0], [[1.0, 0.0]], np.array([0.25]))
+    >>> bool(np.isclose(y[0, 0], np.sin(0.5) / 2))
+    True
+    """
+    A = np.asarray(A, dtype=float)
+    t = np.asarray(t, dtype=float).ravel()
+    if (t < 0).any():
+        raise ValueError("modal_response needs times t >= 0")
+    batch = A.shape[:-2]
+    n = A.shape[-1]
+    C = np.asarray(C, dtype=float)
+    z0 = np.broadcast_to(np.asarray(z0, dtype=float), batch + (n,)).reshape(-1, n)
+    C = np.broadcast_to(C, batch + C.shape[-2:]).reshape((-1,) + C.shape[-2:])
+    A = A.reshape(-1, n, n)
+    poles = eigenvalues(A) if poles is None else np.asarray(poles).reshape(-1, n)
+    out = np.empty((A.shape[0], C.shape[-2], t.size))
+    clustered = _relative_gap(poles) < CLUSTER_TOL
+    fast = ~clustered
+    if fast.any():
+        R = residues(A[fast], z0[fast], C[fast], poles[fast])
+        E = _exp_grid(poles[fast], t)
+        out[fast] = np.matmul(R, E).real
+    if clustered.any():
+        vecs = _shifted_products(A[clustered], z0[clustered], poles[clustered])[:n]
+        W = np.einsum("poi,kpi->pok", C[clustered], np.stack(vecs))
+        G = exp_divided_differences(poles[clustered], t)
+        out[clustered] = np.matmul(W, G).real
+    return out.reshape(batch + out.shape[-2:])
+
+
+def pole_case(poles, rtol=3e-5):
+    """Describe a pole configuration: real or complex, distinct or repeated.
+
+    Poles closer than `rtol` (relative to the largest modulus) count as
+    repeated: rounding the coefficients splits a p-fold root by about eps**(1/p),
+    6e-6 for a triple root.
+
+    Returns
+    -------
+    str
+        For a cubic one of ``"one real root and a complex pair"``,
+        ``"three distinct real roots"``, ``"a double real root and a simple one"``,
+        ``"a triple real root"``; in general a phrase counting real roots,
+        complex pairs and repeated roots.
+
+    Examples
+    --------
+    >>> pole_case([-1.0, -2 + 3j, -2 - 3j])
+    'one real root and a complex pair'
+    >>> pole_case([-4.0, -4.0, -9.0])
+    'a double real root and a simple one'
+    """
+    p = np.asarray(poles, dtype=complex).ravel()
+    n = p.size
+    tol = rtol * max(np.abs(p).max(), np.finfo(float).tiny)
+    real = np.abs(p.imag) <= tol
+    pairs = int((~real).sum()) // 2
+    r = np.sort(p.real[real])
+    groups = np.split(r, np.flatnonzero(np.diff(r) > tol) + 1) if r.size else []
+    mults = sorted((g.size for g in groups), reverse=True)
+    n_real = r.size
+    if n == 3 and n_real == 3:
+        return {(1, 1, 1): "three distinct real roots", (2, 1): "a double real root and a simple one",
+                (3,): "a triple real root"}[tuple(mults)]
+    if n == 3 and pairs == 1:
+        return "one real root and a complex pair"
+    words = {0: "no", 1: "one", 2: "two", 3: "three", 4: "four"}
+    parts = []
+    if n_real:
+        rep = sum(m for m in mults if m > 1)
+        parts.append(f"{words.get(n_real, n_real)} real root{'s' * (n_real > 1)}"
+                     + (f" ({rep} repeated)" if rep else ""))
+    if pairs:
+        parts.append(f"{words.get(pairs, pairs)} complex pair{'s' * (pairs > 1)}")
+    return " and ".join(parts)
+
+
+def quadratic_integral(A, z0, Q, t, states):
+    """Exact running integral ``int_0^t z(s)^T Q z(s) ds`` of a free linear response.
+
+    Used for the energy dissipated in a damper (``Q = c d d^T`` with ``d^T z``
+    the damper's stroke rate). Each interval ``[t_j, t_{j+1}]`` contributes
+    ``z(t_j)^T W(h_j) z(t_j)`` with ``W(h) = int_0^h exp(A^T s) Q exp(A s) ds``
+    from Van Loan's block exponential, so the result has no quadrature error.
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+    z0 : ndarray, shape (n,)
+        State at t = 0.
+    Q : ndarray, shape (n, n)
+        Symmetric weight.
+    t : ndarray, shape (T,)
+        Increasing times, ``t[0] >= 0``.
+    states : ndarray, shape (n, T)
+        The states at `t` (from `modal_response` with ``C = I``).
+
+    Returns
+    -------
+    ndarray, shape (T,)
+    """
+    from scipy.linalg import expm
+
+    n = A.shape[0]
+    starts = np.concatenate([np.asarray(z0, float)[:, None], states[:, :-1]], axis=1)
+    steps = np.diff(np.concatenate([[0.0], t]))
+    # group equal steps (a uniform grid needs one block exponential, not T)
+    keys = np.round(steps / max(t[-1], 1e-300), 12)
+    uniq, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
+    W = np.stack([_gramian_increment(A, Q, steps[i]) for i in first])
+    inc = np.einsum("it,tij,jt->t", starts, W[inverse.ravel()], starts)
+    return np.cumsum(inc)
+
+
+def _gramian_increment(A, Q, h):
+    """W(h) = int_0^h exp(A^T s) Q exp(A s) ds.
+
+    Van Loan's block exponential holds exp(-A^T h) beside exp(A h), so for
+    |A| h >> 1 it cancels catastrophically. It is therefore taken over
+    h / 2^k with |A| h / 2^k <= 1/2 and doubled k times with
+    W(2h) = W(h) + exp(A h)^T W(h) exp(A h), where every term is benign.
+    """
+    from scipy.linalg import expm
+
+    n = A.shape[0]
+    norm = np.abs(A).sum(axis=1).max() * h
+    k = max(0, int(np.ceil(np.log2(max(norm, 1e-300) / 0.5))))
+    h0 = h / 2.0 ** k
+    M = np.zeros((2 * n, 2 * n))
+    M[:n, :n] = -A.T
+    M[:n, n:] = Q
+    M[n:, n:] = A
+    F = expm(M * h0)
+    E = F[n:, n:]
+    W = E.T @ F[:n, n:]
+    for _ in range(k):
+        W = W + E.T @ W @ E
+        E = E @ E
+    return W
