@@ -22,6 +22,8 @@ evaluated at once.
 """
 
 import math
+import os
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -30,6 +32,8 @@ __all__ = ["eigenvalues", "modal_response", "residues", "pole_case", "exp_divide
 #: relative pole gap below which the Newton (confluent-safe) form is used
 CLUSTER_TOL = 1e-3
 _TAYLOR_TERMS = 30
+_WORKERS = min(4, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+               else os.cpu_count() or 1)
 
 
 def eigenvalues(A):
@@ -67,33 +71,79 @@ def residues(A, z0, C, poles=None):
 
 
 def _relative_gap(poles):
+    """Smallest |p_i - p_j| / max(|p_i|, |p_j|) over pole pairs: how nearly repeated they are."""
     n = poles.shape[-1]
     if n < 2:
         return np.full(poles.shape[:-1], np.inf)
-    diff = np.abs(poles[..., :, None] - poles[..., None, :])
-    diff[..., np.arange(n), np.arange(n)] = np.inf
-    scale = np.maximum(np.abs(poles).max(axis=-1), np.finfo(float).tiny)
-    return diff.min(axis=(-1, -2)) / scale
+    a, b = poles[..., :, None], poles[..., None, :]
+    scale = np.maximum(np.maximum(np.abs(a), np.abs(b)), np.finfo(float).tiny)
+    gap = np.abs(a - b) / scale
+    gap[..., np.arange(n), np.arange(n)] = np.inf
+    return gap.min(axis=(-1, -2))
 
 
-def _exp_grid(poles, t):
-    """exp(p_i t) for poles (P, n) and times (T,) as (P, n, T).
-
-    On a uniform grid the exponentials are products of two exact exponentials
-    (block start times and in-block offsets), which costs one complex product
-    per point instead of a complex exp, with two roundings of error.
-    """
-    T = t.size
+def _uniform_step(t):
+    """The step of a uniform grid `t`, or None."""
+    if t.size < 3:
+        return None
     steps = np.diff(t)
-    if T > 64 and np.ptp(steps) <= 1e-9 * abs(steps[0]):
-        block = 64
-        nb = -(-T // block)
-        dt = (t[-1] - t[0]) / (T - 1)
-        starts = np.exp(poles[..., None] * (t[0] + dt * block * np.arange(nb)))
-        offsets = np.exp(poles[..., None] * (dt * np.arange(block)))
-        E = (starts[..., :, None] * offsets[..., None, :]).reshape(poles.shape + (nb * block,))
-        return E[..., :T]
-    return np.exp(poles[..., None] * t)
+    return float((t[-1] - t[0]) / (t.size - 1)) if np.ptp(steps) <= 1e-9 * abs(steps[0]) else None
+
+
+def _mode_sum(R, poles, t, dt):
+    """Re sum_i R_i exp(p_i t) for residues R (c, n_out, K) and poles (c, K).
+
+    On a uniform grid t_k = t_0 + (b L + r) dt the exponential factors into a
+    block start exp(p (t_0 + b L dt)) and an offset exp(p r dt), so the sum is
+    one real matrix product per model, (n_out * blocks, 2K) @ (2K, L), and
+    no complex exp or complex array of the full grid size is formed.
+    """
+    c, n_out, K = R.shape
+    T = t.size
+    if dt is None:
+        return np.einsum("pok,pkt->pot", R, np.exp(poles[:, :, None] * t)).real
+    L = max(8, int(np.sqrt(T * n_out / 2)))
+    nb = -(-T // L)
+    starts = np.exp(poles[:, None, :] * (t[0] + dt * L * np.arange(nb))[None, :, None])
+    offsets = np.exp(poles[:, :, None] * (dt * np.arange(L)))
+    M = R[:, :, None, :] * starts[:, None, :, :]
+    left = np.concatenate([M.real, -M.imag], axis=-1).reshape(c, n_out * nb, 2 * K)
+    right = np.concatenate([offsets.real, offsets.imag], axis=1)
+    return np.matmul(left, right).reshape(c, n_out, nb * L)[:, :, :T]
+
+
+def _residue_sum(R, poles, t, out, rows_out, chunk=64):
+    """out[rows_out] = Re sum_i R_i exp(p_i t) for (P, n_out, n) residues, in cache-sized chunks.
+
+    The poles of a real system come in exact conjugate pairs whose terms are
+    conjugate, so only the pole with positive imaginary part is kept, with
+    twice its residue. Sets are grouped by how many poles remain (a hybrid
+    with a complex pair keeps two, one with three real roots three), so no
+    work is spent on padding. Chunks run on a thread per core: numpy releases
+    the interpreter lock inside them.
+    """
+    upper = poles.imag >= 0
+    R = R * np.where(poles.imag > 0, 2.0, 1.0)[:, None, :]
+    order = np.argsort(~upper, axis=1, kind="stable")
+    poles = np.take_along_axis(poles, order, axis=1)
+    R = np.take_along_axis(R, order[:, None, :], axis=2)
+    kept = upper.sum(axis=1)
+    dt = _uniform_step(t)
+    jobs = []
+    for count in np.unique(kept):
+        rows = np.flatnonzero(kept == count)
+        jobs += [(rows[s:s + chunk], count) for s in range(0, rows.size, chunk)]
+
+    def run(job):
+        idx, count = job
+        out[rows_out[idx]] = _mode_sum(R[idx, :, :count], poles[idx, :count], t, dt)
+
+    if len(jobs) > 4 and _WORKERS > 1:
+        with ThreadPoolExecutor(_WORKERS) as pool:
+            list(pool.map(run, jobs))
+    else:
+        for job in jobs:
+            run(job)
 
 
 def exp_divided_differences(nodes, t):
@@ -202,11 +252,10 @@ def modal_response(A, z0, C, t, poles=None):
     poles = eigenvalues(A) if poles is None else np.asarray(poles).reshape(-1, n)
     out = np.empty((A.shape[0], C.shape[-2], t.size))
     clustered = _relative_gap(poles) < CLUSTER_TOL
-    fast = ~clustered
-    if fast.any():
-        R = residues(A[fast], z0[fast], C[fast], poles[fast])
-        E = _exp_grid(poles[fast], t)
-        out[fast] = np.matmul(R, E).real
+    fast = np.flatnonzero(~clustered)
+    if fast.size:
+        _residue_sum(residues(A[fast], z0[fast], C[fast], poles[fast]), poles[fast], t,
+                     out, fast)
     if clustered.any():
         vecs = _shifted_products(A[clustered], z0[clustered], poles[clustered])[:n]
         W = np.einsum("poi,kpi->pok", C[clustered], np.stack(vecs))

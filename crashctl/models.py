@@ -194,7 +194,7 @@ class CrashModel:
         return CrashResponse(self, v0, t)
 
     @classmethod
-    def crash_batch(cls, v0, t, **params):
+    def crash_batch(cls, v0, t, outputs=("crush", "velocity", "acceleration"), **params):
         """Crush, velocity and acceleration of many parameter sets at once.
 
         Parameters
@@ -203,13 +203,16 @@ class CrashModel:
             Impact speed(s) [m/s], broadcast against the parameters.
         t : array_like, shape (T,)
             Times [s], ``t >= 0``.
+        outputs : sequence of str, optional
+            Which of ``"crush"``, ``"velocity"``, ``"acceleration"`` to return
+            (`TwoMass`: of m2), in this order.
         **params : array_like
             The model's parameters as broadcastable arrays (SI units).
 
         Returns
         -------
-        ndarray, shape (..., 3, T)
-            Crush [m], velocity [m/s] and acceleration [m/s²] (`TwoMass`: of m2).
+        ndarray, shape (..., len(outputs), T)
+            Crush [m], velocity [m/s], acceleration [m/s²] as requested.
 
         Examples
         --------
@@ -225,19 +228,24 @@ class CrashModel:
         shape = np.broadcast_shapes(v0.shape, A.shape[:-2])
         A = np.broadcast_to(A, shape + A.shape[-2:])
         z0 = np.broadcast_to(v0[..., None] * z1, shape + z1.shape[-1:])
-        C = np.broadcast_to(C, shape + C.shape[-2:])[..., cls._crash_output_rows, :]
+        names = ("crush", "velocity", "acceleration")
+        unknown = [o for o in outputs if o not in names]
+        if unknown or not outputs:
+            raise ValueError(f"outputs must be a non-empty selection of {names}, got {outputs!r}")
+        rows = [cls._crash_output_rows[names.index(o)] for o in outputs]
+        C = np.broadcast_to(C, shape + C.shape[-2:])[..., rows, :]
         return modal.modal_response(A, z0, C, time_array(t, min_samples=1))
 
     #: rows of C that are crush, velocity, acceleration of the measured mass
     _crash_output_rows = [0, 1, 2]
 
 
-def _single_mass_outputs(A, m):
-    """C, D for outputs crush, velocity, acceleration of states [x, v, ...]."""
+def _single_mass_outputs(A, m, crush_row):
+    """C, D for outputs crush, velocity, acceleration; the velocity is state 1."""
     n = A.shape[-1]
     shape = A.shape[:-2]
     C = np.zeros(shape + (3, n))
-    C[..., 0, 0] = 1.0
+    C[..., 0, :] = crush_row
     C[..., 1, 1] = 1.0
     C[..., 2, :] = A[..., 1, :]
     D = np.zeros(shape + (3, 1))
@@ -258,10 +266,10 @@ def _unit_velocity(shape, n, rows=(1,)):
     return z
 
 
-def _assemble(A, m):
+def _assemble(A, m, crush_row=(1.0, 0.0, 0.0)):
     shape = A.shape[:-2]
     n = A.shape[-1]
-    C, D = _single_mass_outputs(A, m)
+    C, D = _single_mass_outputs(A, m, np.asarray(crush_row[:n]))
     return A, _input_column(shape, n, m), _unit_velocity(shape, n), C, D
 
 
@@ -352,7 +360,9 @@ class Maxwell(CrashModel):
     """Maxwell model: spring k in series with damper c (junction displacement x0).
 
     m x'' + k (x − x0) = 0 and k (x − x0) = c x0'. It has a pole at s = 0:
-    the damper's stroke is permanent.
+    the damper's stroke is permanent. States: crush x, velocity v and the
+    spring's deflection d = x − x0 (a state of its own, so that a very stiff
+    spring's small deflection is not a difference of two large numbers).
 
     Parameters
     ----------
@@ -373,24 +383,23 @@ class Maxwell(CrashModel):
     c: float
     m: float
     name = "maxwell"
-    state_names = ("x", "v", "x0")
+    state_names = ("x", "v", "d")
 
     @classmethod
     def _arrays(cls, p):
         k, c, m = p["k"], p["c"], p["m"]
         A = np.zeros(k.shape + (3, 3))
         A[..., 0, 1] = 1.0
-        A[..., 1, 0] = -k / m
-        A[..., 1, 2] = k / m
-        A[..., 2, 0] = k / c
+        A[..., 1, 2] = -k / m
+        A[..., 2, 1] = 1.0
         A[..., 2, 2] = -k / c
         return _assemble(A, m)
 
     @classmethod
     def _elements(cls, p):
         k, c = p["k"], p["c"]
-        return ([("k", k, np.array([1.0, 0.0, -1.0]))],
-                [("c", c, np.array([k / c, 0.0, -k / c]))])
+        return ([("k", k, np.array([0.0, 0.0, 1.0]))],
+                [("c", c, np.array([0.0, 0.0, k / c]))])
 
     def _tf_polynomials(self):
         return [1.0, self.k / self.c], [self.m, self.m * self.k / self.c, self.k, 0.0]
@@ -398,8 +407,6 @@ class Maxwell(CrashModel):
 
 class _Hybrid(CrashModel):
     """Shared by the two hybrid (spring–spring–damper) models."""
-
-    state_names = ("x", "v", "x0")
 
     @property
     def coefficients(self):
@@ -547,6 +554,9 @@ class _Hybrid(CrashModel):
 class Hybrid1(_Hybrid):
     """First hybrid model: spring k1 in parallel with the Maxwell arm k2 — c.
 
+    States: crush x, velocity v, and the deflection d2 of spring k2 (the
+    damper's stroke is x − d2).
+
     Parameters
     ----------
     k1, k2 : float
@@ -572,23 +582,24 @@ class Hybrid1(_Hybrid):
     c: float
     m: float
     name = "hybrid1"
+    state_names = ("x", "v", "d2")
 
     @classmethod
     def _arrays(cls, p):
         k1, k2, c, m = p["k1"], p["k2"], p["c"], p["m"]
         A = np.zeros(k1.shape + (3, 3))
         A[..., 0, 1] = 1.0
-        A[..., 1, 0] = -(k1 + k2) / m
-        A[..., 1, 2] = k2 / m
-        A[..., 2, 0] = k2 / c
+        A[..., 1, 0] = -k1 / m
+        A[..., 1, 2] = -k2 / m
+        A[..., 2, 1] = 1.0
         A[..., 2, 2] = -k2 / c
         return _assemble(A, m)
 
     @classmethod
     def _elements(cls, p):
         k1, k2, c = p["k1"], p["k2"], p["c"]
-        return ([("k1", k1, np.array([1.0, 0.0, 0.0])), ("k2", k2, np.array([1.0, 0.0, -1.0]))],
-                [("c", c, np.array([k2 / c, 0.0, -k2 / c]))])
+        return ([("k1", k1, np.array([1.0, 0.0, 0.0])), ("k2", k2, np.array([0.0, 0.0, 1.0]))],
+                [("c", c, np.array([0.0, 0.0, k2 / c]))])
 
     @property
     def coefficients(self):
@@ -621,6 +632,11 @@ class Hybrid1(_Hybrid):
 class Hybrid2(_Hybrid):
     """Second hybrid model: spring k2 in series with the Kelvin element k1 ∥ c.
 
+    States: the Kelvin element's deflection x0 (the junction), velocity v,
+    and the deflection d2 of spring k2; the crush is x = x0 + d2. Each
+    element's deflection is a state, so no energy is a small difference of
+    large numbers.
+
     Parameters
     ----------
     k1, k2 : float
@@ -642,23 +658,25 @@ class Hybrid2(_Hybrid):
     c: float
     m: float
     name = "hybrid2"
+    state_names = ("x0", "v", "d2")
 
     @classmethod
     def _arrays(cls, p):
         k1, k2, c, m = p["k1"], p["k2"], p["c"], p["m"]
         A = np.zeros(k1.shape + (3, 3))
-        A[..., 0, 1] = 1.0
-        A[..., 1, 0] = -k2 / m
-        A[..., 1, 2] = k2 / m
-        A[..., 2, 0] = k2 / c
-        A[..., 2, 2] = -(k1 + k2) / c
-        return _assemble(A, m)
+        A[..., 0, 0] = -k1 / c
+        A[..., 0, 2] = k2 / c
+        A[..., 1, 2] = -k2 / m
+        A[..., 2, 0] = k1 / c
+        A[..., 2, 1] = 1.0
+        A[..., 2, 2] = -k2 / c
+        return _assemble(A, m, crush_row=(1.0, 0.0, 1.0))
 
     @classmethod
     def _elements(cls, p):
         k1, k2, c = p["k1"], p["k2"], p["c"]
-        return ([("k1", k1, np.array([0.0, 0.0, 1.0])), ("k2", k2, np.array([1.0, 0.0, -1.0]))],
-                [("c", c, np.array([k2 / c, 0.0, -(k1 + k2) / c]))])
+        return ([("k1", k1, np.array([1.0, 0.0, 0.0])), ("k2", k2, np.array([0.0, 0.0, 1.0]))],
+                [("c", c, np.array([-k1 / c, 0.0, k2 / c]))])
 
     @property
     def coefficients(self):
