@@ -6,14 +6,21 @@ python-control transfer functions and state-space systems from their physical
 parameters, with exact crash responses, metrics and energies.
 """
 
+from . import datasets
+from .filters import cfc_filter, cfc_magnitude
+from .fitting import Comparison, FitResult, GoodnessOfFit, compare, fit
 from .kinematics import Kinematics
 from .metrics import CrashMetrics, crash_metrics
 from .models import (MODELS, CrashModel, CrashResponse, Hybrid1, Hybrid2, Kelvin, Maxwell,
                      SpringMass, TwoMass, get_model)
+from .pulse import ChannelInfo, Pulse
+from .readers import CrashDataError, read_csv, read_mme, read_nhtsa, write_mme
 from .units import G0, g_to_ms2, kmh, ms2_to_g, to_kmh
 
 __version__ = "0.1.0"
 
-__all__ = ["Kinematics", "CrashMetrics", "crash_metrics", "MODELS", "CrashModel",
+__all__ = ["datasets", "cfc_filter", "cfc_magnitude", "Comparison", "FitResult", "GoodnessOfFit",
+           "compare", "fit", "ChannelInfo", "Pulse", "CrashDataError", "read_csv", "read_mme",
+           "read_nhtsa", "write_mme", "Kinematics", "CrashMetrics", "crash_metrics", "MODELS", "CrashModel",
            "CrashResponse", "Hybrid1", "Hybrid2", "Kelvin", "Maxwell", "SpringMass", "TwoMass",
            "get_model", "G0", "g_to_ms2", "kmh", "ms2_to_g", "to_kmh"]

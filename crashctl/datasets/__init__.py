@@ -1,0 +1,85 @@
+"""Crash-test data shipped with crashctl.
+
+``nhtsa_v10146``: NHTSA test 10146, a 2018 Toyota Camry LE in the NCAP full
+frontal rigid-barrier test at 57.09 km/h, test weight 1719 kg, sampled at
+10 kHz from -0.05 to 0.2999 s. Five channels of the EV5 ASCII download are
+included: the rear-seat crossmember X accelerometers 093 (left), 094 (right)
+and their redundant twins 099, 100, and the engine-top X accelerometer 095.
+NHTSA data is U.S. government work. See ``README.md`` in `path()`.
+"""
+
+import atexit
+import shutil
+import tempfile
+from importlib import resources
+from pathlib import Path
+
+__all__ = ["path", "nhtsa_10146"]
+
+_FOLDER = "nhtsa_v10146"
+_extracted = None
+
+
+def path():
+    """The folder holding the NHTSA 10146 files (``v10146.EV5``, ``v10146.093``, ...).
+
+    The files are found with `importlib.resources`, so this works from an
+    installed wheel too; if the package is not on the file system (a zip
+    import) they are copied once to a temporary folder.
+
+    Returns
+    -------
+    pathlib.Path
+
+    Examples
+    --------
+    >>> sorted(p.name for p in path().iterdir() if p.suffix == ".EV5")
+    ['v10146.EV5']
+    """
+    global _extracted
+    folder = resources.files(__name__).joinpath(_FOLDER)
+    if isinstance(folder, Path):
+        return folder
+    if _extracted is None:
+        target = Path(tempfile.mkdtemp(prefix="crashctl-datasets-"))
+        atexit.register(shutil.rmtree, target, ignore_errors=True)
+        for item in folder.iterdir():
+            if item.is_file():
+                (target / item.name).write_bytes(item.read_bytes())
+        _extracted = target
+    return _extracted
+
+
+def nhtsa_10146(channel=93, *, prepared=True, cfc=60, average=False):
+    """The crash pulse of NHTSA test 10146 (2018 Toyota Camry, 57.09 km/h, 1719 kg).
+
+    Parameters
+    ----------
+    channel : int, str or list, default 93
+        Curve number: 93 / 94 left / right rear-seat crossmember X, 99 / 100
+        their redundant twins, 95 top of engine X; or a description
+        substring; None selects the primary crossmember channels 93 and 94.
+    prepared : bool, default True
+        Remove the pre-impact bias (mean over t < 0), filter with CFC `cfc`
+        and trim to t >= 0 (`Pulse.prepare`); False gives the raw channel.
+    cfc : float, default 60
+        Channel frequency class used when `prepared`.
+    average : bool, default False
+        Average the selected channels sample by sample (with ``channel=None``:
+        the mean of 93 and 94).
+
+    Returns
+    -------
+    crashctl.pulse.Pulse
+        With v0 = 57.09 km/h and mass = 1719 kg from the test specification.
+
+    Examples
+    --------
+    >>> pulse = nhtsa_10146()
+    >>> round(pulse.metrics.max_crush, 2), round(pulse.metrics.peak_deceleration_g)
+    (0.75, 45)
+    """
+    from ..readers import read_nhtsa
+
+    pulse = read_nhtsa(path(), channel, average=average)
+    return pulse.prepare(cfc) if prepared else pulse
