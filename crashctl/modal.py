@@ -138,7 +138,8 @@ def _residue_sum(R, poles, t, out, rows_out, chunk=64):
         idx, count = job
         out[rows_out[idx]] = _mode_sum(R[idx, :, :count], poles[idx, :count], t, dt)
 
-    if len(jobs) > 4 and _WORKERS > 1:
+    # threads pay off only for large batches (starting a pool costs ~1 ms)
+    if _WORKERS > 1 and len(jobs) > 4 and R.size * t.size > 4_000_000:
         with ThreadPoolExecutor(_WORKERS) as pool:
             list(pool.map(run, jobs))
     else:

@@ -84,6 +84,27 @@ class CrashModel:
         raise NotImplementedError
 
     @classmethod
+    def crash_polynomials(cls, **params):
+        """Numerator and monic denominator of the measured mass's crush per unit v0.
+
+        X(s) = v0 N(s) / D(s) (`TwoMass`: the crush of m2). Coefficients are
+        highest power first, with the parameters' broadcast shape in front.
+        Plain arithmetic on the parameters, so complex arguments give
+        complex-step derivatives.
+
+        Examples
+        --------
+        >>> num, den = Kelvin.crash_polynomials(k=4e5, c=8e3, m=1000.0)
+        >>> num.tolist(), den.tolist()
+        ([1.0], [1.0, 8.0, 400.0])
+        """
+        p = {k: np.asarray(params[k]) for k in cls.parameter_names()}
+        num, den = cls._polynomials(p)
+        shape = np.broadcast_shapes(*(np.shape(c) for c in num + den))
+        return (np.stack([np.broadcast_to(c, shape) for c in num], axis=-1),
+                np.stack([np.broadcast_to(c, shape) for c in den], axis=-1))
+
+    @classmethod
     def _batch_params(cls, params):
         missing = set(cls.parameter_names()) - set(params)
         extra = set(params) - set(cls.parameter_names())
@@ -298,6 +319,12 @@ class SpringMass(CrashModel):
     state_names = ("x", "v")
 
     @classmethod
+    def _polynomials(cls, p):
+        k, m = p["k"], p["m"]
+        one = np.ones_like(k / m)
+        return [one], [one, 0 * one, k / m]
+
+    @classmethod
     def _arrays(cls, p):
         k, m = p["k"], p["m"]
         A = np.zeros(k.shape + (2, 2))
@@ -337,6 +364,12 @@ class Kelvin(CrashModel):
     m: float
     name = "kelvin"
     state_names = ("x", "v")
+
+    @classmethod
+    def _polynomials(cls, p):
+        k, c, m = p["k"], p["c"], p["m"]
+        one = np.ones_like(k / m)
+        return [one], [one, c / m, k / m]
 
     @classmethod
     def _arrays(cls, p):
@@ -384,6 +417,12 @@ class Maxwell(CrashModel):
     m: float
     name = "maxwell"
     state_names = ("x", "v", "d")
+
+    @classmethod
+    def _polynomials(cls, p):
+        k, c, m = p["k"], p["c"], p["m"]
+        one = np.ones_like(k / m)
+        return [one, k / c], [one, k / c, k / m, 0 * one]
 
     @classmethod
     def _arrays(cls, p):
@@ -585,6 +624,13 @@ class Hybrid1(_Hybrid):
     state_names = ("x", "v", "d2")
 
     @classmethod
+    def _polynomials(cls, p):
+        k1, k2, c, m = p["k1"], p["k2"], p["c"], p["m"]
+        one = np.ones_like(k1 / m)
+        t = -k2 / c
+        return [one, -t], [one, -t, (k1 + k2) / m, k1 * k2 / (c * m)]
+
+    @classmethod
     def _arrays(cls, p):
         k1, k2, c, m = p["k1"], p["k2"], p["c"], p["m"]
         A = np.zeros(k1.shape + (3, 3))
@@ -659,6 +705,13 @@ class Hybrid2(_Hybrid):
     m: float
     name = "hybrid2"
     state_names = ("x0", "v", "d2")
+
+    @classmethod
+    def _polynomials(cls, p):
+        k1, k2, c, m = p["k1"], p["k2"], p["c"], p["m"]
+        one = np.ones_like(k1 / m)
+        t = -(k1 + k2) / c
+        return [one, -t], [one, -t, k2 / m, k1 * k2 / (c * m)]
 
     @classmethod
     def _arrays(cls, p):
@@ -746,6 +799,16 @@ class TwoMass(CrashModel):
     @property
     def total_mass(self):
         return self.m1 + self.m2
+
+    @classmethod
+    def _polynomials(cls, p):
+        m1, m2, k1, k2, c1, c2 = (p[k] for k in ("m1", "m2", "k1", "k2", "c1", "c2"))
+        mm = m1 * m2
+        one = np.ones_like(k1 / mm)
+        num = [one, (c1 + c2) / m1 + c2 / m2, (k1 + k2) / m1 + k2 / m2]
+        den = [one, (m1 * c2 + m2 * (c1 + c2)) / mm, (m1 * k2 + m2 * (k1 + k2) + c1 * c2) / mm,
+               (k1 * c2 + k2 * c1) / mm, k1 * k2 / mm]
+        return num, den
 
     @classmethod
     def _arrays(cls, p):

@@ -1,0 +1,824 @@
+"""Identify model parameters from a measured crash pulse.
+
+`fit` adjusts a model's physical parameters so that its crash response
+matches the test's kinematics over a window; `compare` fits several models
+and ranks them. Parameters are searched in log space, so every fit is
+physically realizable (positive springs, dampers and masses) by
+construction.
+
+The search is a Levenberg–Marquardt iteration run on several starting
+points at once: each iteration evaluates every start's residuals and
+Jacobian in one vectorised call. The Jacobian is analytic: with the crush
+``X(s) = v0 N(s)/D(s)`` of the model, its derivative with respect to a
+parameter is ``v0 (N' D - N D') / D²``, whose inverse Laplace transform is
+``sum_i (a_i t + b_i) exp(p_i t)`` over the poles; the polynomial
+derivatives come from complex steps, exact to rounding. Near-repeated poles
+fall back to the state-space kernel with central differences.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import modal
+from .kinematics import Kinematics
+from .models import Hybrid1, Hybrid2, TwoMass, _Hybrid, get_model
+from .units import G0
+
+__all__ = ["fit", "compare", "FitResult", "Comparison", "GoodnessOfFit", "goodness_of_fit"]
+
+_SIGNALS = ("crush", "velocity", "acceleration")
+_OBJECTIVES = {"crush": {"crush": 1.0},
+               "kinematics": {"crush": 1.0, "velocity": 1.0},
+               "all": {"crush": 1.0, "velocity": 1.0, "acceleration": 1.0}}
+_LOG_BOUNDS = (np.log(1e-6), np.log(1e13))
+_STEP = 1e-30  # complex step
+
+
+# ---------------------------------------------------------------------------
+# statistics
+
+@dataclass(frozen=True)
+class GoodnessOfFit:
+    """Goodness of fit with MATLAB's ``gof`` definitions (DESIGN §6).
+
+    Attributes
+    ----------
+    sse : float
+        Σ (y − ŷ)².
+    rsquare : float
+        1 − SSE/SST.
+    adjrsquare : float
+        1 − SSE (n − 1) / (SST (n − p)).
+    rmse : float
+        √(SSE / (n − p)).
+    n : int
+        Number of samples.
+    p : int
+        Number of fitted parameters.
+    """
+
+    sse: float
+    rsquare: float
+    adjrsquare: float
+    rmse: float
+    n: int
+    p: int
+
+    def as_dict(self):
+        return {"sse": self.sse, "rsquare": self.rsquare, "adjrsquare": self.adjrsquare,
+                "rmse": self.rmse, "n": self.n}
+
+
+def goodness_of_fit(y, yhat, p):
+    """`GoodnessOfFit` of a model `yhat` with `p` fitted parameters to data `y`.
+
+    Examples
+    --------
+    >>> g = goodness_of_fit([1.0, 2.0, 3.0, 4.0], [1.1, 1.9, 3.2, 3.9], p=1)
+    >>> round(g.sse, 4), round(g.rsquare, 4), round(g.rmse, 4)
+    (0.07, 0.986, 0.1528)
+    """
+    y = np.asarray(y, dtype=float)
+    yhat = np.asarray(yhat, dtype=float)
+    n = y.size
+    sse = float(np.sum((y - yhat) ** 2))
+    sst = float(np.sum((y - y.mean()) ** 2))
+    dof = n - p
+    return GoodnessOfFit(sse=sse, rsquare=1 - sse / sst, adjrsquare=1 - sse * (n - 1) / (sst * dof),
+                         rmse=float(np.sqrt(sse / dof)), n=n, p=p)
+
+
+# ---------------------------------------------------------------------------
+# the vectorised residual/Jacobian kernel
+
+def _polyval(coef, x):
+    """Evaluate polynomials coef (..., d) (highest first) at x (..., k)."""
+    out = np.zeros(x.shape, dtype=np.result_type(coef, x))
+    for j in range(coef.shape[-1]):
+        out = out * x + coef[..., j, None]
+    return out
+
+
+def _polyder(coef):
+    d = coef.shape[-1] - 1
+    if d == 0:
+        return np.zeros_like(coef)
+    return coef[..., :-1] * np.arange(d, 0, -1)
+
+
+def _polymul(a, b):
+    out = np.zeros(np.broadcast_shapes(a.shape[:-1], b.shape[:-1]) + (a.shape[-1] + b.shape[-1] - 1,),
+                   dtype=np.result_type(a, b))
+    for i in range(a.shape[-1]):
+        out[..., i:i + b.shape[-1]] += a[..., i, None] * b
+    return out
+
+
+def _roots(den):
+    """Roots of monic polynomials den (N, n+1) through batched companion matrices."""
+    N, n1 = den.shape
+    n = n1 - 1
+    comp = np.zeros((N, n, n))
+    comp[:, 0, :] = -den[:, 1:]
+    comp[:, np.arange(1, n), np.arange(n - 1)] = 1.0
+    return modal.eigenvalues(comp)
+
+
+def _rational_response(num, den, dnum, dden, t, orders):
+    """Derivatives `orders` of x(t) (per unit v0) and their parameter Jacobian.
+
+    num (N, a), den (N, n+1) monic; dnum (N, p, a), dden (N, p, n+1) their
+    derivatives. Returns Y (N, O, T), J (N, p, O, T) and the mask of sets with
+    near-repeated poles, for which Y and J are not filled.
+    """
+    N = num.shape[0]
+    P = dnum.shape[1]
+    O = len(orders)
+    poles = _roots(den)
+    clustered = modal._relative_gap(poles) < modal.CLUSTER_TOL
+    Y = np.zeros((N, O, t.size))
+    J = np.zeros((N, P, O, t.size))
+    ok = np.flatnonzero(~clustered)
+    if ok.size == 0:
+        return Y, J, clustered
+    p = poles[ok]
+    d1 = _polyval(_polyder(den[ok]), p)
+    d2 = _polyval(_polyder(_polyder(den[ok])), p)
+    n_at = _polyval(num[ok].astype(complex), p)
+    rows = [p ** o * n_at / d1 for o in orders]
+    Q = _polymul(dnum[ok], den[ok][:, None, :]) - _polymul(num[ok][:, None, :], dden[ok])
+    q = _polyval(Q, p[:, None, :])  # (n, P, K)
+    dq = _polyval(_polyder(Q), p[:, None, :])
+    pp = p[:, None, :]
+    a_rows, b_rows = [], []
+    for j in range(P):
+        for o in orders:
+            qo = pp[:, 0] ** o * q[:, j]
+            dqo = (o * pp[:, 0] ** (o - 1) * q[:, j] if o else 0) + pp[:, 0] ** o * dq[:, j]
+            a_rows.append(qo / d1 ** 2)
+            b_rows.append(dqo / d1 ** 2 - qo * d2 / d1 ** 3)
+    R = np.stack(rows + a_rows + b_rows, axis=1)
+    out = np.empty((ok.size, R.shape[1], t.size))
+    modal._residue_sum(R, p, t, out, np.arange(ok.size))
+    Y[ok] = out[:, :O]
+    A = out[:, O:O + P * O].reshape(ok.size, P, O, t.size)
+    B = out[:, O + P * O:].reshape(ok.size, P, O, t.size)
+    J[ok] = A * t + B
+    return Y, J, clustered
+
+
+# ---------------------------------------------------------------------------
+# problems: free parameters in log space for each model
+
+class _Problem:
+    """Maps free log-parameters to a model's parameters; residuals and Jacobians."""
+
+    def __init__(self, cls, data, v0, mass, weights, mass_split=None):
+        self.cls = cls
+        self.v0 = v0
+        self.mass = mass
+        self.t = data.time
+        self.weights = weights
+        self.signals = [s for s in _SIGNALS if weights.get(s, 0) > 0]
+        self.orders = [_SIGNALS.index(s) for s in self.signals]
+        self.data = np.stack([getattr(data, s) for s in self.signals])
+        if set(self.signals) == {"crush"}:
+            # the paper's objective: residuals in metres, so SSE and RMSE are MATLAB's
+            self.scale = np.ones(1)
+        else:
+            self.scale = np.array([weights[s] / max(np.sqrt(np.mean(getattr(data, s) ** 2)), 1e-300)
+                                   for s in self.signals])
+        names = [n for n in cls.parameter_names() if n not in ("m", "m1", "m2")]
+        self.fit_split = cls is TwoMass and mass_split is None
+        self.mass_split = mass_split
+        if self.fit_split:
+            names.append("m1/M")
+        self.names = names
+        lo, hi = zip(*[(np.log(0.02 / 0.98), np.log(0.98 / 0.02)) if n == "m1/M" else _LOG_BOUNDS
+                       for n in names])
+        self.lower, self.upper = np.array(lo), np.array(hi)
+
+    def params(self, theta):
+        """Model parameters for free log-parameters theta (..., p) (complex allowed)."""
+        p = {}
+        for j, name in enumerate(self.names):
+            if name == "m1/M":
+                s = 1.0 / (1.0 + np.exp(-theta[..., j]))
+                p["m1"], p["m2"] = self.mass * s, self.mass * (1 - s)
+            else:
+                p[name] = np.exp(theta[..., j])
+        ones = np.ones(theta.shape[:-1])
+        if self.cls is TwoMass and not self.fit_split:
+            p["m1"] = self.mass * self.mass_split * ones
+            p["m2"] = self.mass * (1 - self.mass_split) * ones
+        elif self.cls is not TwoMass:
+            p["m"] = self.mass * ones
+        return p
+
+    def evaluate(self, theta, jacobian=True, stride=1):
+        """Model signals Y (N, O, T) and dY/dtheta (N, p, O, T) at every `stride`-th sample."""
+        theta = np.atleast_2d(theta)
+        t = self.t[::stride]
+        N, P = theta.shape
+        if jacobian:
+            steps = np.concatenate([np.zeros((1, P)), np.eye(P)]) * (1j * _STEP)
+            th = theta[:, None, :] + steps[None]  # (N, 1+P, P)
+        else:
+            th = theta[:, None, :].astype(complex)
+        num, den = self.cls.crash_polynomials(**self.params(th))
+        dnum = num[:, 1:].imag / _STEP if jacobian else np.zeros((N, 0, num.shape[-1]))
+        dden = den[:, 1:].imag / _STEP if jacobian else np.zeros((N, 0, den.shape[-1]))
+        num, den = num[:, 0].real, den[:, 0].real
+        bad = ~(np.isfinite(num).all(axis=1) & np.isfinite(den).all(axis=1)
+                & np.isfinite(dnum).all(axis=(1, 2)) & np.isfinite(dden).all(axis=(1, 2)))
+        if bad.any():
+            # a step that overflowed: a harmless stand-in, its cost set to inf below
+            num[bad], den[bad] = 0.0, np.eye(1, den.shape[1])[0] + np.eye(1, den.shape[1], 1)[0]
+            dnum[bad], dden[bad] = 0.0, 0.0
+        Y, J, clustered = _rational_response(num, den, dnum, dden, t, self.orders)
+        clustered &= ~bad
+        if clustered.any():
+            idx = np.flatnonzero(clustered)
+            Y[idx], Jc = self._state_space(theta[idx], jacobian, t)
+            if jacobian:
+                J[idx] = Jc
+        Y[bad] = np.inf
+        return self.v0 * Y, self.v0 * J
+
+    def _state_space(self, theta, jacobian, t):
+        """Exact state-space kernel; central differences for the Jacobian."""
+        N, P = theta.shape
+        h = 1e-6
+        pts = [theta]
+        if jacobian:
+            for j in range(P):
+                for sign in (1, -1):
+                    q = theta.copy()
+                    q[:, j] += sign * h
+                    pts.append(q)
+        allp = np.concatenate(pts)
+        Y = self.cls.crash_batch(1.0, t, outputs=tuple(self.signals), **self.params(allp))
+        Y = Y.reshape(len(pts), N, len(self.signals), t.size)
+        if not jacobian:
+            return Y[0], None
+        J = np.stack([(Y[1 + 2 * j] - Y[2 + 2 * j]) / (2 * h) for j in range(P)], axis=1)
+        return Y[0], J
+
+    def residuals(self, theta, jacobian=True, stride=1):
+        """Weighted residuals (N, n) and their Jacobian (N, p, n)."""
+        Y, J = self.evaluate(theta, jacobian, stride)
+        s = self.scale[None, :, None]
+        r = ((Y - self.data[None, :, ::stride]) * s).reshape(Y.shape[0], -1)
+        if not jacobian:
+            return r, None
+        Jr = (J * s[:, None]).reshape(J.shape[0], J.shape[1], -1)
+        return r, Jr
+
+    def cost(self, theta, stride=1):
+        r, _ = self.residuals(theta, jacobian=False, stride=stride)
+        with np.errstate(over="ignore", invalid="ignore"):
+            c = np.einsum("sn,sn->s", r, r)
+        return np.where(np.isfinite(c), c, np.inf)
+
+
+def _levenberg_marquardt(problem, theta0, max_iter=200, tol=1e-10):
+    """Minimise ||r(theta)||² from several starts at once (theta0: (S, p)).
+
+    Marquardt's scaled damping with Nielsen's update of the damping from the
+    ratio of actual to predicted reduction; a step is accepted only where it
+    lowers the cost. Returns theta (S, p), cost (S,), iterations.
+    """
+    theta = np.clip(np.array(theta0, dtype=float), problem.lower, problem.upper)
+    S, P = theta.shape
+    r, J = problem.residuals(theta)
+    cost = np.einsum("sn,sn->s", r, r)
+    cost = np.where(np.isfinite(cost), cost, np.inf)
+    lam = np.full(S, 1e-3)
+    nu = np.full(S, 2.0)
+    active = np.isfinite(cost)
+    it = 0
+    for it in range(1, max_iter + 1):
+        idx = np.flatnonzero(active)
+        if idx.size == 0:
+            break
+        Ja, ra = J[idx], r[idx]
+        JTJ = np.einsum("spn,sqn->spq", Ja, Ja)
+        g = np.einsum("spn,sn->sp", Ja, ra)
+        diag = np.einsum("spp->sp", JTJ)
+        diag = np.maximum(diag, 1e-12 * diag.max(axis=1, keepdims=True) + 1e-300)
+        M = JTJ + lam[idx, None, None] * (diag[:, :, None] * np.eye(P))
+        try:
+            delta = -np.linalg.solve(M, g[..., None])[..., 0]
+        except np.linalg.LinAlgError:
+            delta = -g / diag / (1 + lam[idx, None])
+        delta = np.where(np.isfinite(delta), delta, 0.0)
+        trial = np.clip(theta[idx] + delta, problem.lower, problem.upper)
+        step = trial - theta[idx]
+        predicted = -(2 * np.einsum("sp,sp->s", g, step)
+                      + np.einsum("sp,spq,sq->s", step, JTJ, step))
+        r_new, J_new = problem.residuals(trial)
+        with np.errstate(over="ignore", invalid="ignore"):
+            c_new = np.einsum("sn,sn->s", r_new, r_new)
+        moved = np.abs(step).max(axis=1)
+        better = np.isfinite(c_new) & (c_new < cost[idx]) & (moved > 0)
+        rho = np.where(better, (cost[idx] - c_new) / np.maximum(predicted, 1e-300), 0.0)
+        gain = np.where(better, (cost[idx] - c_new) / np.maximum(cost[idx], 1e-300), 0.0)
+        upd = idx[better]
+        theta[upd], r[upd], J[upd], cost[upd] = trial[better], r_new[better], J_new[better], c_new[better]
+        lam[upd] *= np.maximum(1 / 3, 1 - (2 * np.clip(rho[better], 0, 1) - 1) ** 3)
+        lam[upd] = np.maximum(lam[upd], 1e-15)
+        nu[upd] = 2.0
+        rej = idx[~better]
+        lam[rej] *= nu[rej]
+        nu[rej] *= 2.0
+        done = (better & (gain < tol)) | (~better & (lam[idx] > 1e12)) | (moved < 1e-10)
+        active[idx[done]] = False
+    return theta, cost, it
+
+
+# ---------------------------------------------------------------------------
+# starting points: a coarse grid about the test's own scales
+
+def _kelvin_guess(v0, c_max, t_m, m):
+    """Kelvin k, c whose closed-form maximum crush and its time match the test's.
+
+    For an underdamped Kelvin model C/(v0 t_m) = exp(-ζφ/√(1-ζ²)) sin φ / φ
+    with φ = atan2(√(1-ζ²), ζ), decreasing from 2/π (ζ = 0) to 1/e (ζ → 1);
+    the test's ratio is clipped into that range and solved for ζ.
+    """
+    from scipy.optimize import brentq
+
+    def ratio(z):
+        s = np.sqrt(1 - z * z)
+        phi = np.arctan2(s, z)
+        return np.exp(-z * phi / s) * np.sin(phi) / phi
+
+    target = np.clip(c_max / (v0 * t_m), ratio(0.98) + 1e-9, 2 / np.pi - 1e-6)
+    zeta = brentq(lambda z: ratio(z) - target, 1e-6, 0.98)
+    s = np.sqrt(1 - zeta ** 2)
+    wn = np.arctan2(s, zeta) / (s * t_m)
+    return m * wn ** 2, 2 * zeta * wn * m
+
+
+def _candidates(problem, test_metrics):
+    """A coarse grid of starting points (log space) spanning plausible scales.
+
+    Stiffness is scaled by the spring-mass stiffness m (v0/C)² of the test,
+    damping by the critical damping of that stiffness; every element spans
+    orders of magnitude around them (the grid also reaches the two-element
+    limits of the hybrids and the two-mass model).
+    """
+    v0, m = problem.v0, problem.mass
+    c_max, t_m = test_metrics.max_crush, test_metrics.time_of_max_crush
+    if not (np.isfinite(c_max) and np.isfinite(t_m)):
+        t_m = problem.t[-1] / 2
+        c_max = 0.55 * v0 * t_m
+    k0, c0 = _kelvin_guess(v0, c_max, t_m, m)
+    k0 = max(k0, 1e-3)
+    ccrit = 2 * np.sqrt(k0 * m)
+    # points per axis: dense for one parameter (an oscillator's cost has many
+    # local minima in its stiffness), coarser as the dimension grows
+    per_axis = {1: 41, 2: 9, 3: 5}.get(len(problem.names), 4)
+    axes = []
+    for name in problem.names:
+        if name == "m1/M":
+            axes.append(np.log(np.array([0.15, 0.3, 0.5]) / np.array([0.85, 0.7, 0.5])))
+        elif name.startswith("k"):
+            axes.append(np.log(k0 * np.logspace(-2 if per_axis > 9 else -1.5,
+                                                2 if per_axis > 9 else 1.5, per_axis)))
+        else:
+            axes.append(np.log(ccrit * np.logspace(-2.5, 1.0, per_axis + (per_axis < 9))))
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(axes))
+    kelvin = []
+    for name in problem.names:
+        kelvin.append(np.log(0.3 / 0.7) if name == "m1/M" else np.log(k0 if name.startswith("k")
+                                                                        else max(c0, 1e-3)))
+    return np.vstack([kelvin, grid])
+
+
+def _pick_starts(problem, candidates, count=3):
+    """The `count` best candidates by cost on a thinned time grid, distinct in log space."""
+    stride = max(1, problem.t.size // 300)
+    cost = problem.cost(candidates, stride=stride)
+    order = np.argsort(cost)
+    chosen = []
+    for i in order:
+        if not np.isfinite(cost[i]):
+            break
+        if all(np.abs(candidates[i] - candidates[j]).max() > 0.5 for j in chosen):
+            chosen.append(i)
+        if len(chosen) == count:
+            break
+    return candidates[chosen] if chosen else candidates[order[:count]]
+
+
+# ---------------------------------------------------------------------------
+# results
+
+_METRIC_KEYS = ("max_crush", "time_of_max_crush", "rebound_velocity", "restitution",
+                "peak_deceleration")
+_METRIC_LABELS = {"max_crush": ("max crush", "m", 1.0), "time_of_max_crush": ("time of max crush", "ms", 1e3),
+                  "rebound_velocity": ("rebound velocity", "m/s", 1.0),
+                  "restitution": ("restitution", "", 1.0),
+                  "peak_deceleration": ("peak deceleration", "g", 1 / G0)}
+
+
+@dataclass(frozen=True)
+class FitResult:
+    """A fitted model with its statistics, response and metrics (see `fit`).
+
+    Attributes
+    ----------
+    model : CrashModel
+        The fitted model (for a hybrid fit, of the class asked for).
+    parameters, standard_errors : dict
+        Fitted physical parameters and their standard errors (SI units).
+    statistics : GoodnessOfFit
+        Of the crush over the window (MATLAB definitions).
+    statistics_by_signal : dict
+        GoodnessOfFit of crush, velocity and acceleration over the window.
+    window : tuple of float
+        (start, stop) [s].
+    window_rule : str
+    objective : dict
+        Weights of crush, velocity, acceleration.
+    coefficients : tuple or None
+        (t, u, v) for a hybrid fit, (t, u, v, w) for two-mass.
+    hybrid1, hybrid2 : Hybrid1, Hybrid2 or None
+        Both equivalent hybrids of a hybrid fit.
+    constraints : dict
+        The paper's coefficient conditions and whether they hold (hybrids).
+    notes : tuple of str
+        Parameters at a search bound and degenerate limits.
+    response : CrashResponse
+        The model's crash response on the test's time base (t >= 0).
+    test : Kinematics
+        The test's kinematics (t >= 0).
+    metrics : dict
+        For each metric key: ``{"test": ..., "model": ..., "error_percent": ...}``.
+    starts, iterations : int
+    """
+
+    model: object
+    parameters: dict
+    standard_errors: dict
+    statistics: GoodnessOfFit
+    statistics_by_signal: dict
+    window: tuple
+    window_rule: str
+    objective: dict
+    coefficients: tuple | None
+    hybrid1: object
+    hybrid2: object
+    constraints: dict
+    notes: tuple
+    response: object = field(repr=False)
+    test: object = field(repr=False)
+    metrics: dict = field(repr=False)
+    starts: int = 0
+    iterations: int = 0
+
+    @property
+    def name(self):
+        return self.model.name
+
+    def report(self):
+        """A readable text report: parameters, statistics, metrics."""
+        lines = [f"{type(self.model).__name__} fitted on {self.window[0]:.4f}–{self.window[1]:.4f} s "
+                 f"(window {self.window_rule!r}, objective "
+                 + ", ".join(f"{k} {v:g}" for k, v in self.objective.items()) + ")"]
+        lines.append("parameters:")
+        units = {"k": "N/m", "c": "N·s/m", "m": "kg"}
+        for k, v in self.parameters.items():
+            se = self.standard_errors.get(k)
+            unit = units.get(k[0], "")
+            lines.append(f"  {k:>4} = {v:12.6g} {unit:6}" + (f" ± {se:.3g}" if se is not None else ""))
+        if self.coefficients is not None:
+            lines.append("coefficients: " + ", ".join(f"{n} = {c:.6g}" for n, c in
+                                                    zip("tuvw", self.coefficients)))
+        if self.hybrid1 is not None:
+            lines.append(f"equivalent hybrids: {self.hybrid1!r}, {self.hybrid2!r}")
+        st = self.statistics
+        lines.append(f"crush fit: SSE = {st.sse:.6g} m², R² = {st.rsquare:.6f}, adj. R² = "
+                     f"{st.adjrsquare:.6f}, RMSE = {st.rmse * 1e3:.3f} mm, n = {st.n}")
+        lines.append(f"{'metric':<22}{'test':>12}{'model':>12}{'error':>10}")
+        for key in _METRIC_KEYS:
+            label, unit, f = _METRIC_LABELS[key]
+            row = self.metrics[key]
+            err = row["error_percent"]
+            lines.append(f"{label + (' [' + unit + ']' if unit else ''):<22}{row['test'] * f:12.4g}"
+                         f"{row['model'] * f:12.4g}" + (f"{err:9.1f}%" if np.isfinite(err) else f"{'—':>10}"))
+        lines += [f"note: {n}" for n in self.notes]
+        return "\n".join(lines)
+
+    def as_dict(self):
+        """JSON-ready summary (SI units)."""
+        return {"model": self.model.name, "parameters": dict(self.parameters),
+                "standard_errors": dict(self.standard_errors),
+                "coefficients": None if self.coefficients is None else list(self.coefficients),
+                "statistics": self.statistics.as_dict(),
+                "window": list(self.window), "objective": dict(self.objective),
+                "metrics": {"test": {k: self.metrics[k]["test"] for k in _METRIC_KEYS},
+                            "model": {k: self.metrics[k]["model"] for k in _METRIC_KEYS}},
+                "notes": list(self.notes)}
+
+
+def _as_kinematics(data):
+    if isinstance(data, Kinematics):
+        kin = data
+    elif hasattr(data, "kinematics"):
+        kin = data.kinematics()
+    elif hasattr(data, "integrate"):
+        kin = data.integrate()
+    else:
+        raise TypeError(f"fit needs a Pulse or Kinematics, got {type(data).__name__}")
+    if kin.time[0] < 0:
+        kin = kin.window(0.0, None)
+    return kin
+
+
+def _window(kin, window):
+    m = kin.metrics
+    if isinstance(window, str):
+        rule = window
+        if window == "tm":
+            stop = m.time_of_max_crush
+        elif window == "separation":
+            stop = m.separation_time
+        elif window == "end":
+            stop = kin.time[-1]
+        else:
+            raise ValueError(f"unknown window {window!r}; expected 'tm', 'separation', 'end' "
+                             "or (start, stop) in seconds")
+        if not np.isfinite(stop):
+            raise ValueError(f"window {window!r}: the test has no {'maximum crush' if window == 'tm' else 'separation'} "
+                             f"in its record (0–{kin.time[-1]:.4f} s); use window='end' or explicit times")
+        return (0.0, float(stop)), rule
+    try:
+        start, stop = (float(w) for w in window)
+    except (TypeError, ValueError):
+        raise ValueError(f"window must be 'tm', 'separation', 'end' or (start, stop) in seconds, "
+                         f"got {window!r}") from None
+    if not (0 <= start < stop) or start > kin.time[-1] or stop < kin.time[0]:
+        raise ValueError(f"window ({start}, {stop}) s is outside the data (0–{kin.time[-1]:.4f} s) "
+                         "or empty")
+    return (start, stop), "explicit"
+
+
+def _objective(objective, weights):
+    if weights is not None:
+        bad = set(weights) - set(_SIGNALS)
+        if bad:
+            raise ValueError(f"weights may name {', '.join(_SIGNALS)}; got {', '.join(sorted(bad))}")
+        w = {k: float(v) for k, v in weights.items() if float(v) > 0}
+        if not w or any(not np.isfinite(v) or v < 0 for v in weights.values()):
+            raise ValueError(f"weights must be finite, non-negative and not all zero, got {weights!r}")
+        return w
+    if objective not in _OBJECTIVES:
+        raise ValueError(f"unknown objective {objective!r}; expected one of "
+                         f"{', '.join(_OBJECTIVES)} or weights={{'crush': .., 'velocity': .., "
+                         "'acceleration': ..}}")
+    return dict(_OBJECTIVES[objective])
+
+
+def fit(model, data, *, window="separation", objective="crush", weights=None, initial=None,
+        mass=None, v0=None, mass_split=None):
+    """Fit a crash model to a measured pulse.
+
+    Parameters
+    ----------
+    model : str or model class
+        ``"spring-mass"``, ``"kelvin"``, ``"maxwell"``, ``"hybrid1"``, ``"hybrid2"``,
+        ``"two-mass"`` or the class.
+    data : Pulse or Kinematics
+        The test; its impact speed and mass are used unless given.
+    window : {'separation', 'tm', 'end'} or (start, stop), optional
+        The fitted time span [s]: up to the test's separation (default: the
+        contact phase, where the model's physics applies), up to its maximum
+        crush, the whole record from t = 0, or explicit times.
+    objective : {'crush', 'kinematics', 'all'}, optional
+        Crush only (the paper's fit, residuals in metres), crush and
+        velocity, or crush, velocity and acceleration. Except for crush only,
+        each signal's residual is divided by the signal's RMS over the window,
+        so that equal weights mean equal relative importance.
+    weights : dict, optional
+        Explicit weights of ``crush``, ``velocity``, ``acceleration`` (overrides `objective`).
+    initial : dict, optional
+        A starting point (physical parameters, SI units) tried before the automatic ones.
+    mass : float, optional
+        Mass [kg] (`TwoMass`: total m1 + m2); default the test's.
+    v0 : float, optional
+        Impact speed [m/s]; default the test's.
+    mass_split : float, optional
+        `TwoMass` only: m1 / (m1 + m2); fitted when not given. The test is
+        compared with m2, the passenger compartment, where the accelerometer sits.
+
+    Returns
+    -------
+    FitResult
+
+    Examples
+    --------
+    A synthetic test from a known Kelvin model is recovered:
+
+    >>> import crashctl as cc
+    >>> truth = cc.Kelvin(k=6e5, c=2e4, m=1500.0)
+    >>> result = cc.fit("kelvin", truth.crash(15.0), window="separation")
+    >>> round(result.parameters["k"]), round(result.parameters["c"])
+    (600000, 20000)
+    """
+    cls = get_model(model)
+    kin = _as_kinematics(data)
+    v0 = kin.v0 if v0 is None else float(v0)
+    mass = mass if mass is not None else kin.mass
+    if mass is None:
+        raise ValueError("the test has no mass; give mass= (kg)")
+    if cls is TwoMass and mass_split is not None and not 0 < float(mass_split) < 1:
+        raise ValueError(f"mass_split is m1/(m1+m2) and must lie strictly between 0 and 1, got {mass_split!r}")
+    if not np.isfinite(v0) or v0 <= 0:
+        raise ValueError(f"v0 must be a finite positive impact speed in m/s, got {v0!r}")
+    weights = _objective(objective, weights)
+    (start, stop), rule = _window(kin, window)
+    seg = kin.window(start, stop)
+    problem = _Problem(cls, seg, v0, float(mass), weights, mass_split)
+    n_free = len(problem.names)
+    if seg.time.size < n_free + 2:
+        raise ValueError(f"the window {start:.4f}–{stop:.4f} s holds {seg.time.size} samples; "
+                         f"{cls.__name__} needs at least {n_free + 2}")
+    candidates = _candidates(problem, kin.metrics)
+    if initial is not None:
+        candidates = np.vstack([_initial_theta(problem, initial), candidates])
+    starts = _pick_starts(problem, candidates)
+    if initial is not None and not (starts == candidates[0]).all(axis=1).any():
+        starts = np.vstack([candidates[0], starts])
+    # a few iterations from every start, then the leader polished to convergence
+    theta, cost, it1 = _levenberg_marquardt(problem, starts, max_iter=5)
+    lead = int(np.argmin(cost))
+    theta, cost, it2 = _levenberg_marquardt(problem, theta[lead:lead + 1], max_iter=300)
+    iterations = it1 + it2
+    best = 0
+    if not np.isfinite(cost[best]):
+        raise RuntimeError(f"fitting {cls.__name__} failed: no finite cost from {len(starts)} starting "
+                           f"points picked among {len(candidates)} (window {start:.4f}–{stop:.4f} s, "
+                           f"objective {weights})")
+    return _result(cls, problem, theta[best], kin, seg, (start, stop), rule, weights,
+                   len(candidates), iterations)
+
+
+def _initial_theta(problem, initial):
+    row = []
+    for name in problem.names:
+        if name == "m1/M":
+            m1 = initial.get("m1")
+            if m1 is None:
+                row.append(np.log(0.3 / 0.7))
+            else:
+                s = float(m1) / problem.mass
+                row.append(np.log(s / (1 - s)))
+            continue
+        if name not in initial:
+            raise ValueError(f"initial guess lacks {name!r}; give {', '.join(problem.names)}")
+        value = float(initial[name])
+        if not np.isfinite(value) or value <= 0:
+            raise ValueError(f"initial {name} must be a finite positive number, got {initial[name]!r}")
+        row.append(np.log(value))
+    return row
+
+
+def _result(cls, problem, theta, kin, seg, window, rule, weights, n_starts, iterations):
+    params = {k: float(np.asarray(v).ravel()[0]) for k, v in problem.params(theta[None]).items()}
+    params = {k: params[k] for k in cls.parameter_names()}
+    model = cls(**params)
+    r, J = problem.residuals(theta[None])
+    r, J = r[0], J[0]
+    n_res, p = r.size, theta.size
+    sigma2 = float(r @ r) / max(n_res - p, 1)
+    try:
+        cov = np.linalg.inv(J @ J.T) * sigma2
+        se_theta = np.sqrt(np.clip(np.diag(cov), 0, None))
+    except np.linalg.LinAlgError:
+        se_theta = np.full(p, np.nan)
+    se = {}
+    for j, name in enumerate(problem.names):
+        if name == "m1/M":
+            s = params["m1"] / problem.mass
+            se["m1"] = se["m2"] = problem.mass * s * (1 - s) * se_theta[j]
+        else:
+            se[name] = params[name] * se_theta[j]
+    notes = []
+    for j, name in enumerate(problem.names):
+        if theta[j] <= _LOG_BOUNDS[0] + 1e-6 or theta[j] >= _LOG_BOUNDS[1] - 1e-6:
+            notes.append(f"{name} ran to its search bound ({params.get(name, np.nan):.3g})")
+    if isinstance(model, _Hybrid):
+        notes += _hybrid_limits(model)
+
+    response = model.crash(problem.v0, t=kin.time)
+    inside = (kin.time >= seg.time[0]) & (kin.time <= seg.time[-1])
+    stats = {s: _gof(getattr(seg, s), getattr(response, s)[inside], p) for s in _SIGNALS}
+    model_m = response.metrics
+    if not np.isfinite(model_m.separation_time):
+        # the model separates after the end of the test's record
+        model_m = model.crash(problem.v0).metrics
+    test_m = kin.metrics
+    metrics = {}
+    for key in _METRIC_KEYS:
+        a, b = getattr(test_m, key), getattr(model_m, key)
+        err = 100 * (b - a) / abs(a) if np.isfinite(a) and np.isfinite(b) and a != 0 else np.nan
+        metrics[key] = {"test": float(a), "model": float(b), "error_percent": float(err)}
+    coefficients = getattr(model, "coefficients", None)
+    h1 = h2 = None
+    constraints = {}
+    if isinstance(model, _Hybrid):
+        h1 = model if isinstance(model, Hybrid1) else model.equivalent()
+        h2 = model if isinstance(model, Hybrid2) else model.equivalent()
+        constraints = model.constraints
+    return FitResult(model=model, parameters=params, standard_errors=se, statistics=stats["crush"],
+                     statistics_by_signal=stats, window=tuple(window), window_rule=rule,
+                     objective=dict(weights), coefficients=coefficients, hybrid1=h1, hybrid2=h2,
+                     constraints=constraints, notes=tuple(notes), response=response, test=kin,
+                     metrics=metrics, starts=n_starts, iterations=iterations)
+
+
+def _gof(y, yhat, p):
+    if np.ptp(y) == 0:
+        return GoodnessOfFit(float(np.sum((y - yhat) ** 2)), np.nan, np.nan, np.nan, y.size, p)
+    return goodness_of_fit(y, yhat, p)
+
+
+def _hybrid_limits(model):
+    """Say when a fitted hybrid is close to a two-element model (in hybrid-1 terms)."""
+    h1 = model if isinstance(model, Hybrid1) else model.equivalent()
+    if h1.k2 / h1.c > 1e2 * np.sqrt(h1.k1 / h1.m):
+        # the arm's relaxation is much faster than the structure's motion: a damper
+        return [f"k2/c = {h1.k2 / h1.c:.3g} 1/s is fast against the structure "
+                f"(√(k1/m) = {np.sqrt(h1.k1 / h1.m):.3g} 1/s): the Maxwell arm acts as a plain "
+                "damper and the hybrid degenerates to a Kelvin model (k1, c)"]
+    if h1.k1 < 1e-3 * h1.k2:
+        return [f"k1 → 0 (k1/k2 = {h1.k1 / h1.k2:.2g} in hybrid 1): the hybrid degenerates to a "
+                "Maxwell model (k2, c)"]
+    return []
+
+
+# ---------------------------------------------------------------------------
+# several models
+
+@dataclass(frozen=True)
+class Comparison:
+    """Fits of several models to one test, ranked by crush RMSE (best first)."""
+
+    results: tuple
+
+    def __iter__(self):
+        return iter(self.results)
+
+    def __getitem__(self, name):
+        for r in self.results:
+            if r.model.name == name:
+                return r
+        raise KeyError(f"no fit of {name!r}; have {', '.join(r.model.name for r in self.results)}")
+
+    @property
+    def best(self):
+        return self.results[0]
+
+    def rows(self):
+        """One dict per model: statistics and metric errors."""
+        out = []
+        for rank, r in enumerate(self.results, 1):
+            row = {"rank": rank, "model": r.model.name, **r.statistics.as_dict()}
+            row.update({f"{k}_error_percent": r.metrics[k]["error_percent"] for k in _METRIC_KEYS})
+            out.append(row)
+        return out
+
+    def table(self):
+        """The ranking as text."""
+        head = (f"{'rank':>4}  {'model':<12}{'RMSE [mm]':>10}{'R²':>10}{'C err':>8}"
+                f"{'t_m err':>9}{'v′ err':>8}{'peak err':>9}")
+        lines = [head]
+        for row in self.rows():
+            errs = [row[f"{k}_error_percent"] for k in ("max_crush", "time_of_max_crush",
+                                                        "rebound_velocity", "peak_deceleration")]
+            lines.append(f"{row['rank']:>4}  {row['model']:<12}{row['rmse'] * 1e3:10.2f}"
+                         f"{row['rsquare']:10.5f}" + "".join(
+                             f"{e:7.1f}%" if np.isfinite(e) else f"{'—':>8}" for e in errs))
+        return "\n".join(lines)
+
+
+def compare(data, models=("spring-mass", "kelvin", "maxwell", "hybrid1", "hybrid2", "two-mass"),
+            **options):
+    """Fit several models to one test and rank them by crush RMSE.
+
+    Parameters
+    ----------
+    data : Pulse or Kinematics
+    models : sequence of str or model classes
+    **options
+        Passed to `fit` (window, objective, weights, mass, v0).
+
+    Returns
+    -------
+    Comparison
+    """
+    results = [fit(m, data, **options) for m in models]
+    return Comparison(tuple(sorted(results, key=lambda r: r.statistics.rmse)))
