@@ -125,7 +125,7 @@ def _roots(den):
     return modal.eigenvalues(comp)
 
 
-def _rational_response(num, den, dnum, dden, t, orders):
+def _rational_response(num, den, dnum, dden, t, orders, dt=None):
     """Derivatives `orders` of x(t) (per unit v0) and their parameter Jacobian.
 
     num (N, a), den (N, n+1) monic; dnum (N, p, a), dden (N, p, n+1) their
@@ -143,28 +143,27 @@ def _rational_response(num, den, dnum, dden, t, orders):
     if ok.size == 0:
         return Y, J, clustered
     p = poles[ok]
+    n_ok, K = p.shape
     d1 = _polyval(_polyder(den[ok]), p)
     d2 = _polyval(_polyder(_polyder(den[ok])), p)
     n_at = _polyval(num[ok].astype(complex), p)
-    rows = [p ** o * n_at / d1 for o in orders]
+    o = np.asarray(orders)[None, :, None]
+    po = p[:, None, :] ** o  # (n, O, K)
     Q = _polymul(dnum[ok], den[ok][:, None, :]) - _polymul(num[ok][:, None, :], dden[ok])
-    q = _polyval(Q, p[:, None, :])  # (n, P, K)
-    dq = _polyval(_polyder(Q), p[:, None, :])
-    pp = p[:, None, :]
-    a_rows, b_rows = [], []
-    for j in range(P):
-        for o in orders:
-            qo = pp[:, 0] ** o * q[:, j]
-            dqo = (o * pp[:, 0] ** (o - 1) * q[:, j] if o else 0) + pp[:, 0] ** o * dq[:, j]
-            a_rows.append(qo / d1 ** 2)
-            b_rows.append(dqo / d1 ** 2 - qo * d2 / d1 ** 3)
-    R = np.stack(rows + a_rows + b_rows, axis=1)
-    out = np.empty((ok.size, R.shape[1], t.size))
-    modal._residue_sum(R, p, t, out, np.arange(ok.size))
+    q = _polyval(Q, p[:, None, :])[:, :, None, :]  # (n, P, 1, K)
+    dq = _polyval(_polyder(Q), p[:, None, :])[:, :, None, :]
+    qo = po[:, None] * q  # (n, P, O, K)
+    dqo = o * p[:, None, None, :] ** np.maximum(o - 1, 0) * q + po[:, None] * dq
+    inv = 1.0 / d1[:, None, None, :]
+    a = qo * inv ** 2
+    b = dqo * inv ** 2 - qo * (d2[:, None, None, :] * inv ** 3)
+    R = np.concatenate([po * (n_at / d1)[:, None, :], a.reshape(n_ok, P * O, K),
+                        b.reshape(n_ok, P * O, K)], axis=1)
+    out = np.empty((n_ok, R.shape[1], t.size))
+    modal._residue_sum(R, p, t, out, np.arange(n_ok), dt=dt)
     Y[ok] = out[:, :O]
-    A = out[:, O:O + P * O].reshape(ok.size, P, O, t.size)
-    B = out[:, O + P * O:].reshape(ok.size, P, O, t.size)
-    J[ok] = A * t + B
+    J[ok] = (out[:, O:O + P * O].reshape(n_ok, P, O, t.size) * t
+             + out[:, O + P * O:].reshape(n_ok, P, O, t.size))
     return Y, J, clustered
 
 
@@ -179,6 +178,7 @@ class _Problem:
         self.v0 = v0
         self.mass = mass
         self.t = data.time
+        self.dt = modal._uniform_step(self.t)
         self.weights = weights
         self.signals = [s for s in _SIGNALS if weights.get(s, 0) > 0]
         self.orders = [_SIGNALS.index(s) for s in self.signals]
@@ -236,7 +236,8 @@ class _Problem:
             # a step that overflowed: a harmless stand-in, its cost set to inf below
             num[bad], den[bad] = 0.0, np.eye(1, den.shape[1])[0] + np.eye(1, den.shape[1], 1)[0]
             dnum[bad], dden[bad] = 0.0, 0.0
-        Y, J, clustered = _rational_response(num, den, dnum, dden, t, self.orders)
+        Y, J, clustered = _rational_response(num, den, dnum, dden, t, self.orders,
+                                             dt=None if self.dt is None else self.dt * stride)
         clustered &= ~bad
         if clustered.any():
             idx = np.flatnonzero(clustered)
@@ -582,7 +583,7 @@ def _objective(objective, weights):
     return dict(_OBJECTIVES[objective])
 
 
-def fit(model, data, *, window="separation", objective="crush", weights=None, initial=None,
+def fit(model, data, *, window="end", objective="crush", weights=None, initial=None,
         mass=None, v0=None, mass_split=None):
     """Fit a crash model to a measured pulse.
 
@@ -593,10 +594,10 @@ def fit(model, data, *, window="separation", objective="crush", weights=None, in
         ``"two-mass"`` or the class.
     data : Pulse or Kinematics
         The test; its impact speed and mass are used unless given.
-    window : {'separation', 'tm', 'end'} or (start, stop), optional
-        The fitted time span [s]: up to the test's separation (default: the
-        contact phase, where the model's physics applies), up to its maximum
-        crush, the whole record from t = 0, or explicit times.
+    window : {'end', 'separation', 'tm'} or (start, stop), optional
+        The fitted time span [s]: the whole record from t = 0 (default, as
+        the paper fits the whole crush history), up to the test's separation
+        (the contact phase), up to its maximum crush, or explicit times.
     objective : {'crush', 'kinematics', 'all'}, optional
         Crush only (the paper's fit, residuals in metres), crush and
         velocity, or crush, velocity and acceleration. Except for crush only,
@@ -624,7 +625,7 @@ def fit(model, data, *, window="separation", objective="crush", weights=None, in
 
     >>> import crashctl as cc
     >>> truth = cc.Kelvin(k=6e5, c=2e4, m=1500.0)
-    >>> result = cc.fit("kelvin", truth.crash(15.0), window="separation")
+    >>> result = cc.fit("kelvin", truth.crash(15.0))
     >>> round(result.parameters["k"]), round(result.parameters["c"])
     (600000, 20000)
     """

@@ -112,7 +112,10 @@ def _mode_sum(R, poles, t, dt):
     return np.matmul(left, right).reshape(c, n_out, nb * L)[:, :, :T]
 
 
-def _residue_sum(R, poles, t, out, rows_out, chunk=64):
+_UNSET = object()
+
+
+def _residue_sum(R, poles, t, out, rows_out, chunk=64, dt=_UNSET):
     """out[rows_out] = Re sum_i R_i exp(p_i t) for (P, n_out, n) residues, in cache-sized chunks.
 
     The poles of a real system come in exact conjugate pairs whose terms are
@@ -128,7 +131,8 @@ def _residue_sum(R, poles, t, out, rows_out, chunk=64):
     poles = np.take_along_axis(poles, order, axis=1)
     R = np.take_along_axis(R, order[:, None, :], axis=2)
     kept = upper.sum(axis=1)
-    dt = _uniform_step(t)
+    if dt is _UNSET:
+        dt = _uniform_step(t)
     jobs = []
     for count in np.unique(kept):
         rows = np.flatnonzero(kept == count)

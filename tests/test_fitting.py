@@ -1,0 +1,198 @@
+"""Fitting: recovery of known parameters, real-test fits, statistics and bad requests."""
+
+import numpy as np
+import pytest
+
+import crashctl as cc
+from crashctl import fitting
+
+V0 = cc.kmh(56.0)
+T = np.arange(0.0, 0.3, 1e-4)  # 10 kHz, like an NHTSA record
+
+TRUTHS = [
+    cc.SpringMass(k=7.5e5, m=1700.0),
+    cc.Kelvin(k=3.0e5, c=2.5e4, m=1700.0),
+    cc.Maxwell(k=1.0e6, c=6.0e4, m=1700.0),
+    cc.Hybrid1(k1=1.2e5, k2=1.4e6, c=3.5e4, m=1700.0),
+    cc.Hybrid2(k1=1.2e5, k2=1.4e6, c=3.5e4, m=1700.0),
+    cc.TwoMass(m1=700.0, m2=1000.0, k1=1.5e5, k2=1.2e6, c1=3.5e4, c2=4.0e3),
+]
+
+
+def synthetic(model, noise=0.0, seed=0):
+    r = model.crash(V0, t=T)
+    x = r.crush + noise * np.random.default_rng(seed).standard_normal(T.size)
+    return cc.Kinematics(T, x, r.velocity, r.acceleration, v0=V0, mass=model.total_mass)
+
+
+@pytest.mark.parametrize("truth", TRUTHS, ids=lambda m: m.name)
+def test_recovers_known_parameters_without_noise(truth):
+    result = cc.fit(truth.name, synthetic(truth))
+    fitted = result.model.parameters
+    for name, value in truth.parameters.items():
+        assert fitted[name] == pytest.approx(value, rel=1e-6), name
+    assert result.statistics.rmse < 1e-8
+
+
+@pytest.mark.parametrize("truth", TRUTHS[1:4], ids=lambda m: m.name)
+def test_recovers_known_parameters_with_noise(truth):
+    # 1 mm of white noise on a 0.7 m crush: the crush-only fit identifies every
+    # element within 2 % (3 standard errors of the noisy fit, see below)
+    result = cc.fit(truth.name, synthetic(truth, noise=1e-3, seed=3))
+    for name, value in truth.parameters.items():
+        if name == "m":
+            continue
+        assert result.parameters[name] == pytest.approx(value, rel=0.02), name
+        assert abs(result.parameters[name] - value) < 4 * result.standard_errors[name] + 1e-9 * value
+    assert result.statistics.rmse == pytest.approx(1e-3, rel=0.05)
+
+
+def test_two_mass_with_a_given_mass_split():
+    truth = TRUTHS[-1]
+    result = cc.fit("two-mass", synthetic(truth), mass_split=0.7 / 1.7)
+    assert result.parameters["m1"] == pytest.approx(700.0, rel=1e-12)
+    for name in ("k1", "k2", "c1", "c2"):
+        assert result.parameters[name] == pytest.approx(truth.parameters[name], rel=1e-6)
+
+
+def test_hybrid_fit_gives_both_equivalent_hybrids():
+    result = cc.fit("hybrid1", synthetic(TRUTHS[3]))
+    assert isinstance(result.hybrid1, cc.Hybrid1) and isinstance(result.hybrid2, cc.Hybrid2)
+    np.testing.assert_allclose(result.hybrid2.coefficients, result.hybrid1.coefficients, rtol=1e-12)
+    np.testing.assert_allclose(result.coefficients, TRUTHS[3].coefficients, rtol=1e-6)
+    x1 = result.hybrid1.crash(V0, t=T).crush
+    x2 = result.hybrid2.crash(V0, t=T).crush
+    assert np.abs(x1 - x2).max() < 1e-10
+    assert result.constraints["u*t < v < 0"]
+
+
+def test_analytic_jacobian_matches_central_differences():
+    kin = synthetic(TRUTHS[3])
+    for cls in (cc.Kelvin, cc.Maxwell, cc.Hybrid1, cc.Hybrid2, cc.TwoMass):
+        problem = fitting._Problem(cls, kin, V0, 1700.0, {"crush": 1.0, "velocity": 1.0})
+        theta = np.log([[float(v) for k, v in TRUTHS[[c.name for c in TRUTHS].index(cls.name)]
+                         .parameters.items() if k not in ("m", "m1", "m2")]])
+        if problem.fit_split:
+            theta = np.hstack([theta, [[np.log(0.7 / 1.0)]]])
+        _, J = problem.residuals(theta)
+        h = 1e-6
+        for j in range(theta.shape[1]):
+            up, down = theta.copy(), theta.copy()
+            up[0, j] += h
+            down[0, j] -= h
+            fd = (problem.residuals(up, False)[0] - problem.residuals(down, False)[0]) / (2 * h)
+            assert np.abs(J[0, j] - fd[0]).max() <= 1e-6 * np.abs(fd).max(), (cls.name, j)
+
+
+def test_goodness_of_fit_against_hand_computation():
+    y = np.array([0.0, 0.1, 0.25, 0.4, 0.45])
+    yhat = np.array([0.01, 0.09, 0.26, 0.38, 0.46])
+    g = cc.fitting.goodness_of_fit(y, yhat, p=2)
+    sse = 0.01 ** 2 + 0.01 ** 2 + 0.01 ** 2 + 0.02 ** 2 + 0.01 ** 2
+    sst = sum((v - 0.24) ** 2 for v in y)
+    assert g.sse == pytest.approx(sse, rel=1e-12)
+    assert g.rsquare == pytest.approx(1 - sse / sst, rel=1e-12)
+    assert g.adjrsquare == pytest.approx(1 - sse * 4 / (sst * 3), rel=1e-12)
+    assert g.rmse == pytest.approx(np.sqrt(sse / 3), rel=1e-12)
+    assert g.n == 5
+
+
+def test_fit_statistics_are_those_of_the_reported_response():
+    kin = cc.datasets.nhtsa_10146().integrate()
+    result = cc.fit("kelvin", kin)
+    resid = kin.crush - result.response.crush
+    assert result.statistics.sse == pytest.approx(float(resid @ resid), rel=1e-9)
+    assert result.statistics.n == kin.time.size
+
+
+@pytest.fixture(scope="module")
+def nhtsa():
+    return cc.datasets.nhtsa_10146()
+
+
+def test_every_model_fits_nhtsa_10146(nhtsa):
+    comparison = cc.compare(nhtsa)
+    names = [r.model.name for r in comparison]
+    assert sorted(names) == sorted(cc.MODELS)
+    rmse = {r.model.name: r.statistics.rmse for r in comparison}
+    # both hybrids are one family of transfer functions: the same optimum
+    assert rmse["hybrid1"] == pytest.approx(rmse["hybrid2"], rel=1e-6)
+    # three energy absorbers beat two, and the two-mass model beats the hybrids
+    assert rmse["hybrid1"] < min(rmse["kelvin"], rmse["maxwell"]) < rmse["spring-mass"]
+    assert rmse["two-mass"] < rmse["hybrid1"]
+    assert comparison.best.model.name == "two-mass"
+    # the whole-record hybrid fit is late at maximum crush, as the paper's is
+    h = comparison["hybrid1"]
+    assert 10 < h.metrics["time_of_max_crush"]["error_percent"] < 30
+    assert abs(h.metrics["max_crush"]["error_percent"]) < 5
+    assert "model" in comparison.table()
+
+
+def test_global_optimum_is_reached_from_a_poor_initial_guess(nhtsa):
+    best = cc.fit("hybrid1", nhtsa)
+    poor = cc.fit("hybrid1", nhtsa, initial={"k1": 1e3, "k2": 1e7, "c": 1e6})
+    assert poor.statistics.sse == pytest.approx(best.statistics.sse, rel=1e-6)
+    # and the optimum is a minimum: perturbing any parameter raises the SSE
+    for name in ("k1", "k2", "c"):
+        for f in (0.99, 1.01):
+            p = dict(best.parameters)
+            p[name] *= f
+            x = cc.Hybrid1(**p).crash(best.test.v0, t=best.test.time).crush
+            assert np.sum((x - best.test.crush) ** 2) > best.statistics.sse
+
+
+def test_objectives_and_windows(nhtsa):
+    crush_only = cc.fit("kelvin", nhtsa)
+    kin = cc.fit("kelvin", nhtsa, objective="kinematics")
+    assert kin.objective == {"crush": 1.0, "velocity": 1.0}
+    assert (kin.statistics_by_signal["velocity"].sse < crush_only.statistics_by_signal["velocity"].sse)
+    tm = cc.fit("kelvin", nhtsa, window="tm")
+    assert tm.window[1] == pytest.approx(nhtsa.metrics.time_of_max_crush)
+    explicit = cc.fit("kelvin", nhtsa, window=(0.0, 0.1))
+    assert explicit.statistics.n == np.count_nonzero(nhtsa.integrate().time <= 0.1)
+
+
+def test_report_and_dict(nhtsa):
+    result = cc.fit("hybrid2", nhtsa)
+    text = result.report()
+    assert "Hybrid2" in text and "RMSE" in text and "max crush" in text
+    d = result.as_dict()
+    assert set(d["statistics"]) == {"sse", "rsquare", "adjrsquare", "rmse", "n"}
+    assert set(d["metrics"]["test"]) == {"max_crush", "time_of_max_crush", "rebound_velocity",
+                                         "restitution", "peak_deceleration"}
+
+
+def test_degenerate_hybrid_is_reported():
+    # data from a Kelvin model: the best hybrid has a Maxwell arm that acts as a damper
+    truth = cc.Kelvin(k=3.0e5, c=2.5e4, m=1700.0)
+    result = cc.fit("hybrid1", synthetic(truth))
+    assert any("degenerates to a Kelvin model" in n for n in result.notes)
+    assert result.statistics.rmse < 1e-4
+
+
+@pytest.mark.parametrize("kwargs, error, message", [
+    (dict(model="hybrid3"), ValueError, "unknown model 'hybrid3'"),
+    (dict(window=(0.5, 0.6)), ValueError, "outside the data"),
+    (dict(window="later"), ValueError, "unknown window 'later'"),
+    (dict(window=(0.0, 0.0002)), ValueError, "needs at least 5"),
+    (dict(objective="jerk"), ValueError, "unknown objective 'jerk'"),
+    (dict(weights={"jerk": 1.0}), ValueError, "weights may name"),
+    (dict(initial={"k1": -1.0, "k2": 1e6, "c": 1e4}), ValueError, "initial k1 must be"),
+    (dict(initial={"k1": 1.0}), ValueError, "initial guess lacks 'k2'"),
+])
+def test_bad_requests(kwargs, error, message):
+    data = synthetic(TRUTHS[3])
+    model = kwargs.pop("model", "hybrid1")
+    with pytest.raises(error, match=message):
+        cc.fit(model, data, **kwargs)
+
+
+def test_bad_data():
+    with pytest.raises(TypeError, match="Pulse or Kinematics"):
+        cc.fit("kelvin", np.zeros(10))
+    kin = synthetic(TRUTHS[1])
+    no_mass = cc.Kinematics(kin.time, kin.crush, kin.velocity, kin.acceleration)
+    with pytest.raises(ValueError, match="give mass="):
+        cc.fit("kelvin", no_mass)
+    with pytest.raises(ValueError, match="mass_split"):
+        cc.fit("two-mass", kin, mass_split=1.5)
