@@ -89,11 +89,23 @@ def hermite_interpolate(t0, t1, y0, y1, d0, d1, tq):
 
 
 def _first_crossing(y, start, rising):
-    """Index i >= start of the first sign change y[i] -> y[i+1] (None if there is none)."""
-    seg0, seg1 = y[start:-1], y[start + 1:]
-    hit = (seg0 < 0) & (seg1 >= 0) if rising else (seg0 > 0) & (seg1 <= 0)
-    idx = np.flatnonzero(hit)
-    return None if idx.size == 0 else start + int(idx[0])
+    """Index i >= start with y[i] -> y[i+1] the first sign change (None if there is none).
+
+    Only a change that goes from beyond 1e-10 of the signal's peak on one side
+    to beyond it on the other counts: a model creeping to rest dithers about
+    zero by rounding, which is not an event. The crossing itself is the last
+    sign change before the signal clears that band.
+    """
+    z = -np.asarray(y[start:]) if rising else np.asarray(y[start:])
+    floor = 1e-13 * np.abs(y).max()
+    pos, neg = z > floor, z < -floor
+    seen_pos = np.maximum.accumulate(pos)
+    q = np.flatnonzero(neg & np.concatenate([[False], seen_pos[:-1]]))
+    if q.size == 0:
+        return None
+    q = int(q[0])
+    i = q - 1 - int(np.argmax(z[q - 1::-1] > 0))
+    return start + i
 
 
 def time_of_max_crush(time, velocity, acceleration=None):
@@ -176,6 +188,27 @@ def separation_time(time, acceleration, start=0):
     return float(tz), i
 
 
+def _peak(time, a):
+    """Largest deceleration −min(a) and its time, between samples.
+
+    The extremum of the parabola through the lowest sample and its two
+    neighbours (on uniform or non-uniform spacing), kept only when it lies
+    between them: a peak is not quantised to the sampling interval.
+    """
+    k = int(np.argmin(a))
+    if 0 < k < a.size - 1:
+        t0, t1, t2 = time[k - 1:k + 2]
+        y0, y1, y2 = a[k - 1:k + 2]
+        d01, d12 = (y1 - y0) / (t1 - t0), (y2 - y1) / (t2 - t1)
+        curv = (d12 - d01) / (t2 - t0)
+        if curv > 0:
+            tv = 0.5 * (t0 + t1) - d01 / (2 * curv)
+            if t0 <= tv <= t2:
+                yv = y1 + d01 * (tv - t1) + curv * (tv - t0) * (tv - t1)
+                return float(-min(yv, y1)), float(tv if yv < y1 else t1)
+    return float(-a[k]), float(time[k])
+
+
 def crash_metrics(time, crush, velocity, acceleration, v0=None, mass=None):
     """Compute the crash metrics of DESIGN §4 from sampled kinematics.
 
@@ -226,8 +259,7 @@ def crash_metrics(time, crush, velocity, acceleration, v0=None, mass=None):
                                               a[j], a[j + 1], t_sep))
     e = abs(v_reb) / v0 if np.isfinite(v_reb) else np.nan
     stop = len(time) if j is None else j + 2
-    k = int(np.argmin(a[:stop]))
-    peak, t_peak = float(-a[k]), float(time[k])
+    peak, t_peak = _peak(time[:stop], a[:stop])
     dv = v0 + abs(v_reb) if np.isfinite(v_reb) else np.nan
     mean_dec = dv / (t_sep - time[0]) if np.isfinite(t_sep) else np.nan
     e_abs = 0.5 * float(mass) * v0 ** 2 if mass is not None else np.nan

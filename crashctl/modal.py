@@ -71,12 +71,17 @@ def residues(A, z0, C, poles=None):
 
 
 def _relative_gap(poles):
-    """Smallest |p_i - p_j| / max(|p_i|, |p_j|) over pole pairs: how nearly repeated they are."""
+    """How nearly repeated the poles are: min |p_i - p_j| / max(|p_i|, |p_j|, 1e-3 max|p|).
+
+    Poles far below the set's largest are compared on the scale 1e-3 max|p|:
+    two poles near zero are as inaccurate as the largest pole is large.
+    """
     n = poles.shape[-1]
     if n < 2:
         return np.full(poles.shape[:-1], np.inf)
     a, b = poles[..., :, None], poles[..., None, :]
-    scale = np.maximum(np.maximum(np.abs(a), np.abs(b)), np.finfo(float).tiny)
+    floor = 1e-3 * np.abs(poles).max(axis=-1)[..., None, None]
+    scale = np.maximum(np.maximum(np.maximum(np.abs(a), np.abs(b)), floor), np.finfo(float).tiny)
     gap = np.abs(a - b) / scale
     gap[..., np.arange(n), np.arange(n)] = np.inf
     return gap.min(axis=(-1, -2))
@@ -151,13 +156,34 @@ def _residue_sum(R, poles, t, out, rows_out, chunk=64, dt=_UNSET):
             run(job)
 
 
+def _chain_order(poles):
+    """Reorder each set's poles as a nearest-neighbour chain from the leftmost one.
+
+    Members of a cluster then follow each other, which the divided differences
+    need (sorting by real part can put a complex pair between the two halves
+    of a split double pole).
+    """
+    P, n = poles.shape
+    rows = np.arange(P)
+    left = np.ones((P, n), bool)
+    current = np.argmin(poles.real, axis=1)
+    order = [current]
+    left[rows, current] = False
+    for _ in range(n - 1):
+        dist = np.where(left, np.abs(poles - poles[rows, current][:, None]), np.inf)
+        current = np.argmin(dist, axis=1)
+        order.append(current)
+        left[rows, current] = False
+    return np.take_along_axis(poles, np.stack(order, axis=1), axis=1)
+
+
 def exp_divided_differences(nodes, t):
     """Leading divided differences g[p_1 .. p_k](t) of ``s -> exp(s t)``, k = 1..n.
 
     Parameters
     ----------
     nodes : ndarray, shape (P, n), complex
-        Nodes, ordered so that close nodes are neighbours (e.g. sorted).
+        Nodes, ordered so that close nodes are neighbours (see `_chain_order`).
     t : ndarray, shape (T,)
         Non-negative times.
 
@@ -262,9 +288,10 @@ def modal_response(A, z0, C, t, poles=None):
         _residue_sum(residues(A[fast], z0[fast], C[fast], poles[fast]), poles[fast], t,
                      out, fast)
     if clustered.any():
-        vecs = _shifted_products(A[clustered], z0[clustered], poles[clustered])[:n]
+        poles_c = _chain_order(poles[clustered])
+        vecs = _shifted_products(A[clustered], z0[clustered], poles_c)[:n]
         W = np.einsum("poi,kpi->pok", C[clustered], np.stack(vecs))
-        G = exp_divided_differences(poles[clustered], t)
+        G = exp_divided_differences(poles_c, t)
         out[clustered] = np.matmul(W, G).real
     return out.reshape(batch + out.shape[-2:])
 

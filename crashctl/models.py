@@ -152,8 +152,22 @@ class CrashModel:
         return np.asarray(den, dtype=float) / den[0]
 
     def poles(self):
-        """Poles [1/s] (eigenvalues of the state matrix), sorted by real then imaginary part."""
-        return modal.eigenvalues(self._system[0])
+        """Poles [1/s], sorted by real then imaginary part.
+
+        The roots of the characteristic polynomial, so that a structural zero
+        pole (the Maxwell model's permanent set) is exactly zero rather than
+        an eigenvalue of the state matrix perturbed by rounding.
+        """
+        return self._poles
+
+    @cached_property
+    def _poles(self):
+        den = self.characteristic_polynomial()
+        zeros = 0
+        while zeros < den.size - 1 and den[den.size - 1 - zeros] == 0:
+            zeros += 1
+        roots = np.concatenate([np.roots(den[:den.size - zeros]), np.zeros(zeros)])
+        return np.sort(roots.astype(complex))
 
     @property
     def pole_case(self):
@@ -892,6 +906,92 @@ class CrashResponse(Kinematics):
         self.model = model
         self.model_states = states
         self._z0 = v0 * z1
+
+    @cached_property
+    def _crush_residues(self):
+        """Residues of the measured mass's crush, or None if poles nearly repeat."""
+        A, _, _, C, _ = self.model._system
+        poles = self.model.poles()
+        if modal._relative_gap(poles) < modal.CLUSTER_TOL:
+            return None
+        return modal.residues(A, self._z0, C[self.model._crash_output_rows[0]][None], poles)[0]
+
+    def _exact(self, t, order):
+        """The `order`-th time derivative of the measured mass's crush at times t (exact)."""
+        t = np.atleast_1d(np.asarray(t, float))
+        poles = self.model.poles()
+        R = self._crush_residues
+        if R is not None:
+            return (R * poles ** order * np.exp(np.multiply.outer(t, poles))).real.sum(axis=-1)
+        A, _, _, C, _ = self.model._system
+        row = C[self.model._crash_output_rows[0]]
+        for _ in range(order):
+            row = row @ A
+        return modal.modal_response(A, self._z0, row[None], t, poles=poles)[0]
+
+    def _zero(self, order, i, guess):
+        """Zero of the `order`-th derivative next to samples i, i + 1 (Newton, bisection-safe).
+
+        The bracket is widened by a sample on each side, since the sampled
+        sign change can sit on a sample whose exact value has the other sign.
+        """
+        t = self.time
+        lo, hi = t[max(i - 1, 0)], t[min(i + 2, t.size - 1)]
+        f_lo, f_hi = self._exact([lo, hi], order)
+        if np.sign(f_lo) == np.sign(f_hi):
+            return guess
+        x = guess if lo < guess < hi else 0.5 * (lo + hi)
+        for _ in range(60):
+            f, df = self._exact(x, order)[0], self._exact(x, order + 1)[0]
+            if f == 0:
+                return x
+            if np.sign(f) == np.sign(f_lo):
+                lo, f_lo = x, f
+            else:
+                hi = x
+            new = x - f / df if df != 0 else 0.5 * (lo + hi)
+            if not lo < new < hi:
+                new = 0.5 * (lo + hi)
+            if abs(new - x) <= 1e-15 * abs(x):
+                return new
+            x = new
+        return x
+
+    @cached_property
+    def metrics(self):
+        """Crash metrics with every event refined on the exact solution.
+
+        The events are first located between samples (as for a measured
+        pulse), then the velocity zero, the end of deceleration and the jerk
+        zero at the peak deceleration are found by Newton steps on the modal
+        solution itself, so the metrics do not depend on the time grid.
+        """
+        m = Kinematics.metrics.func(self)
+        t = self.time
+        if not np.isfinite(m.time_of_max_crush):
+            return m
+        i = min(int(np.searchsorted(t, m.time_of_max_crush)) - 1, t.size - 2)
+        t_m = self._zero(1, i, m.time_of_max_crush)
+        changes = {"time_of_max_crush": t_m, "max_crush": float(self._exact(t_m, 0)[0])}
+        stop = t.size
+        if np.isfinite(m.separation_time):
+            j = min(int(np.searchsorted(t, m.separation_time)) - 1, t.size - 2)
+            t_s = self._zero(2, j, m.separation_time)
+            v_r = float(self._exact(t_s, 1)[0])
+            e = abs(v_r) / self.v0
+            changes.update(separation_time=t_s, rebound_velocity=v_r, restitution=e,
+                           delta_v=self.v0 + abs(v_r), mean_deceleration=(self.v0 + abs(v_r)) / t_s)
+            if self.mass is not None:
+                changes["energy_dissipated"] = (1 - e * e) * m.energy_absorbed
+            stop = j + 2
+        k = int(np.argmin(self.acceleration[:stop]))
+        if 0 < k < stop - 1:
+            jerk = self._exact([t[k - 1], t[k + 1]], 3)
+            if jerk[0] < 0 < jerk[1]:
+                t_p = self._zero(3, k, t[k])
+                changes.update(time_of_peak_deceleration=t_p,
+                               peak_deceleration=float(-self._exact(t_p, 2)[0]))
+        return dataclasses.replace(m, **changes)
 
     @cached_property
     def _energies(self):

@@ -1,0 +1,355 @@
+"""Crash metrics of very many designs at once, exactly, without a loop per design.
+
+`sweep` takes broadcastable parameter arrays (say a million hybrid designs)
+and returns arrays of metrics. For every design the poles come from closed
+forms (quadratic formula, Cardano / trigonometric cubic, polished by Newton),
+the crush from its residue expansion ``x(t) = Re sum_i R_i exp(p_i t)``, and
+each event from a vectorised root finder: a coarse bracket on a
+design-scaled grid, then safeguarded Newton steps on the exact expansion
+(velocity zero for the maximum crush, acceleration zero for separation,
+jerk zero for the peak deceleration). Designs are processed in chunks that
+bound the memory, on one thread per core.
+"""
+
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import modal
+from ._validation import positive_array
+from .models import get_model
+
+__all__ = ["sweep", "SweepResult"]
+
+_GRID = 24
+_NEWTON = 40
+_METRICS = ("max_crush", "time_of_max_crush", "separation_time", "rebound_velocity",
+            "restitution", "peak_deceleration", "time_of_peak_deceleration")
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """Metrics of a parameter sweep, as arrays of the parameters' broadcast shape (SI units).
+
+    Attributes
+    ----------
+    max_crush, time_of_max_crush, separation_time, rebound_velocity, restitution,
+    peak_deceleration, time_of_peak_deceleration : ndarray
+        As `crashctl.CrashMetrics`; NaN where the event does not occur. The
+        peak deceleration is that of the contact phase, NaN for a design that
+        never separates.
+    fallback : int
+        Designs with near-repeated poles, evaluated one by one with the
+        state-space kernel instead.
+    """
+
+    max_crush: np.ndarray
+    time_of_max_crush: np.ndarray
+    separation_time: np.ndarray
+    rebound_velocity: np.ndarray
+    restitution: np.ndarray
+    peak_deceleration: np.ndarray
+    time_of_peak_deceleration: np.ndarray
+    fallback: int = 0
+
+    def as_dict(self):
+        return {k: getattr(self, k) for k in _METRICS}
+
+
+# -- poles in closed form ------------------------------------------------------------
+
+def _polish(den, r, steps=2):
+    """Newton steps on the monic polynomial den (P, n+1) at roots r (P, n)."""
+    dd = den[:, :-1] * np.arange(den.shape[1] - 1, 0, -1)
+    for _ in range(steps):
+        f = np.zeros_like(r)
+        df = np.zeros_like(r)
+        for j in range(den.shape[1]):
+            f = f * r + den[:, j, None]
+        for j in range(dd.shape[1]):
+            df = df * r + dd[:, j, None]
+        ok = np.abs(df) > 0
+        r = np.where(ok, r - f / np.where(ok, df, 1.0), r)
+    return r
+
+
+def _roots(den):
+    """Roots of monic polynomials of degree 1–4, (P, n) complex.
+
+    A zero constant term gives an exact zero root (the Maxwell model's
+    permanent set), the others from the deflated polynomial.
+    """
+    n = den.shape[1] - 1
+    structural = den[:, -1] == 0
+    if structural.any() and n > 1:
+        out = np.empty(den.shape[:1] + (n,), complex)
+        out[structural, :-1] = _roots(den[structural, :-1])
+        out[structural, -1] = 0.0
+        if (~structural).any():
+            out[~structural] = _roots(den[~structural])
+        return out
+    if n == 1:
+        return -den[:, 1:].astype(complex)
+    if n == 2:
+        b, c = den[:, 1], den[:, 2]
+        disc = b * b - 4 * c
+        sq = np.sqrt(np.abs(disc))
+        # stable real pair: q = -(b + sign(b) sqrt(disc))/2, roots q and c/q
+        q = -0.5 * (b + np.copysign(sq, b))
+        real = disc >= 0
+        safe_q = np.where(q == 0, 1.0, q)
+        r1 = np.where(real, q, -0.5 * b + 0.5j * sq)
+        r2 = np.where(real, np.where(q == 0, 0.0, c / safe_q), -0.5 * b - 0.5j * sq)
+        return np.stack([r1, r2], axis=1).astype(complex)
+    if n == 3:
+        a, b, c = den[:, 1], den[:, 2], den[:, 3]
+        p = b - a * a / 3
+        q = 2 * a ** 3 / 27 - a * b / 3 + c
+        disc = (q / 2) ** 2 + (p / 3) ** 3
+        one = disc > 0
+        # one real root (Cardano, the cancellation-free branch)
+        sq = np.sqrt(np.where(one, disc, 0.0))
+        u = np.cbrt(-q / 2 - np.copysign(sq, q))
+        y1 = np.where(u != 0, u - p / (3 * np.where(u != 0, u, 1.0)), 0.0)
+        r_real = y1 - a / 3
+        s = -a - r_real  # sum of the pair
+        # product of the pair by Vieta, from whichever relation does not cancel
+        by_b = b - r_real * s
+        by_c = -c / np.where(r_real != 0, r_real, 1.0)
+        prod = np.where((np.abs(r_real * s) < 0.5 * np.abs(b)) | (r_real == 0), by_b, by_c)
+        half = s / 2
+        im = np.sqrt(np.maximum(prod - half * half, 0.0))
+        pair_re = np.sqrt(np.maximum(half * half - prod, 0.0))
+        # three real roots (trigonometric form)
+        mp = np.where(one, 1.0, -p / 3)
+        rad = 2 * np.sqrt(np.maximum(mp, 0.0))
+        arg = np.clip(np.where(one, 0.0, (3 * q / (2 * np.where(p == 0, -1.0, p)))
+                               * np.sqrt(1 / np.maximum(mp, 1e-300))), -1, 1)
+        phi = np.arccos(arg) / 3
+        t3 = [rad * np.cos(phi - 2 * np.pi * k / 3) - a / 3 for k in range(3)]
+        roots = np.where(one[:, None],
+                         np.stack([r_real + 0j, half + pair_re + 1j * im, half - pair_re - 1j * im], 1),
+                         np.stack(t3, axis=1) + 0j)
+        return _polish(den, roots)
+    N = den.shape[0]
+    comp = np.zeros((N, n, n))
+    comp[:, 0, :] = -den[:, 1:]
+    comp[:, np.arange(1, n), np.arange(n - 1)] = 1.0
+    return np.linalg.eigvals(comp)
+
+
+# -- the expansion at per-design times ---------------------------------------------------
+
+def _at(R, p, t, order):
+    """Re sum_i R_i p_i^order exp(p_i t) at one time t (P,) per design."""
+    return (R * p ** order * np.exp(p * t[:, None])).real.sum(axis=1)
+
+
+def _on_grid(R, p, t0, h, orders, points=_GRID):
+    """The expansion's derivatives `orders` on the grids t0 + j h, j < points: (len(orders), P, G)."""
+    start = R * np.exp(p * t0[:, None])
+    step = np.exp(p * h[:, None])
+    powers = np.cumprod(np.broadcast_to(step[:, :, None], step.shape + (points,)), axis=2)
+    powers = np.concatenate([np.ones(step.shape + (1,)), powers[:, :, :-1]], axis=2)
+    base = start[:, :, None] * powers
+    return [np.einsum("pk,pkg->pg", p ** o, base).real if o else base.real.sum(axis=1)
+            for o in orders]
+
+
+def _first_crossing(R, p, t0, h, order, rising, limit):
+    """Bracket [lo, hi] of the first zero of the `order`-th derivative after t0.
+
+    Scans a grid of _GRID points of spacing h per design; designs without a
+    sign change scan the next stretch, with the spacing doubled, until `limit`.
+    Returns lo, hi (NaN where no zero before limit).
+    """
+    P = t0.size
+    lo = np.full(P, np.nan)
+    hi = np.full(P, np.nan)
+    todo = np.arange(P)
+    start, step = t0.copy(), h.copy()
+    while todo.size:
+        (y,) = _on_grid(R[todo], p[todo], start[todo], step[todo], [order])
+        s0, s1 = y[:, :-1], y[:, 1:]
+        hit = (s0 < 0) & (s1 >= 0) if rising else (s0 > 0) & (s1 <= 0)
+        found = hit.any(axis=1)
+        j = np.argmax(hit, axis=1)
+        idx = todo[found]
+        lo[idx] = start[idx] + j[found] * step[idx]
+        hi[idx] = lo[idx] + step[idx]
+        rest = todo[~found]
+        start[rest] += (_GRID - 1) * step[rest]
+        step[rest] *= 2
+        todo = rest[start[rest] < limit[rest]]
+    return lo, hi
+
+
+def _newton(R, p, lo, hi, order):
+    """Zero of the `order`-th derivative in [lo, hi] (a sign change), safeguarded Newton.
+
+    Each design stops on its own convergence, so a design's result does not
+    depend on the other designs of its chunk.
+    """
+    t = 0.5 * (lo + hi)
+    f_lo = _at(R, p, lo, order)
+    live = np.arange(t.size)
+    for _ in range(_NEWTON):
+        Rl, pl, tl = R[live], p[live], t[live]
+        f = _at(Rl, pl, tl, order)
+        df = _at(Rl, pl, tl, order + 1)
+        same = np.sign(f) == np.sign(f_lo[live])
+        lo[live] = np.where(same, tl, lo[live])
+        hi[live] = np.where(same, hi[live], tl)
+        f_lo[live] = np.where(same, f, f_lo[live])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            new = tl - f / df
+        bad = ~np.isfinite(new) | (new <= lo[live]) | (new >= hi[live])
+        new = np.where(bad, 0.5 * (lo[live] + hi[live]), new)
+        new = np.where(f == 0, tl, new)
+        t[live] = new
+        live = live[np.abs(new - tl) > 1e-15 * np.abs(tl)]
+        if live.size == 0:
+            break
+    return t
+
+
+def _chunk_metrics(R, p, v0):
+    """Metrics for designs with expansion (R, p): dict of (P,) arrays."""
+    P = R.shape[0]
+    scale = np.abs(p).max(axis=1)
+    nonzero = np.where(np.abs(p) > 1e-9 * scale[:, None], np.abs(p), np.inf).min(axis=1)
+    h = (2 * np.pi / scale) / (_GRID - 1)
+    limit = 60.0 / nonzero
+    zero = np.zeros(P)
+    out = {k: np.full(P, np.nan) for k in _METRICS}
+    lo, hi = _first_crossing(R, p, zero, h, 1, rising=False, limit=limit)
+    ok = np.flatnonzero(np.isfinite(lo))
+    if ok.size == 0:
+        return out
+    Ro, po = R[ok], p[ok]
+    t_m = _newton(Ro, po, lo[ok], hi[ok], 1)
+    out["time_of_max_crush"][ok] = t_m
+    out["max_crush"][ok] = _at(Ro, po, t_m, 0)
+    lo2, hi2 = _first_crossing(Ro, po, t_m, h[ok], 2, rising=True, limit=t_m + limit[ok])
+    sep = np.isfinite(lo2)
+    idx = ok[sep]
+    Rs, ps = Ro[sep], po[sep]
+    t_s = _newton(Rs, ps, lo2[sep], hi2[sep], 2)
+    v_r = _at(Rs, ps, t_s, 1)
+    out["separation_time"][idx] = t_s
+    out["rebound_velocity"][idx] = v_r
+    out["restitution"][idx] = np.abs(v_r) / v0[idx]
+    # peak deceleration over the contact phase: the lowest acceleration on a
+    # grid over [0, t_sep] fine enough for the fastest pole (16 points a
+    # period, designs grouped by that need), then on finer grids about it,
+    # refined to the jerk zero there (or kept at an end of the phase)
+    need = 16 * t_s * np.abs(ps).max(axis=1) / (2 * np.pi)
+    points = np.clip(2 ** np.ceil(np.log2(np.maximum(need, 4 * _GRID))), 4 * _GRID, 4096).astype(int)
+    best_t, best_a = np.empty(idx.size), np.empty(idx.size)
+    lo3, width = np.zeros(idx.size), t_s.copy()
+    for count in np.unique(points):
+        g = np.flatnonzero(points == count)
+        for n_points in (count, _GRID, _GRID):
+            hs = width[g] / (n_points - 1)
+            (acc,) = _on_grid(Rs[g], ps[g], lo3[g], hs, [2], n_points)
+            j = np.argmin(acc, axis=1)
+            best_t[g] = lo3[g] + j * hs
+            best_a[g] = acc[np.arange(g.size), j]
+            lo3[g] = np.clip(best_t[g] - hs, 0.0, None)
+            width[g] = np.minimum(best_t[g] + hs, t_s[g]) - lo3[g]
+    rows = np.flatnonzero((_at(Rs, ps, lo3, 3) < 0) & (_at(Rs, ps, lo3 + width, 3) > 0))
+    if rows.size:
+        tz = _newton(Rs[rows], ps[rows], lo3[rows], lo3[rows] + width[rows], 3)
+        az = _at(Rs[rows], ps[rows], tz, 2)
+        better = az < best_a[rows]
+        best_t[rows[better]], best_a[rows[better]] = tz[better], az[better]
+    out["peak_deceleration"][idx] = -best_a
+    out["time_of_peak_deceleration"][idx] = best_t
+    return out
+
+
+def sweep(model, v0, *, chunk=32768, workers=None, **parameters):
+    """Exact crash metrics of many designs at once.
+
+    Parameters
+    ----------
+    model : str or model class
+        Any crashctl model (`TwoMass`: the metrics of m2).
+    v0 : float or array_like
+        Impact speed(s) [m/s], broadcast with the parameters.
+    chunk : int, optional
+        Designs per chunk (bounds the memory: about 2 kB per design).
+    workers : int, optional
+        Threads (default: one per core, at most 4).
+    **parameters : array_like
+        The model's parameters (SI units), broadcastable.
+
+    Returns
+    -------
+    SweepResult
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import crashctl as cc
+    >>> k = np.array([2e5, 4e5, 8e5])
+    >>> res = cc.sweep("kelvin", v0=15.0, k=k, c=2e4, m=1500.0)
+    >>> res.max_crush.round(3)
+    array([0.661, 0.549, 0.442])
+    >>> bool(np.isclose(res.max_crush[1], cc.Kelvin(k=4e5, c=2e4, m=1500.0).crash(15.0).max_crush))
+    True
+    """
+    cls = get_model(model)
+    params = cls._batch_params(parameters)
+    v0 = positive_array("v0", v0)
+    shape = np.broadcast_shapes(v0.shape, *(a.shape for a in params.values()))
+    flat = {k: np.broadcast_to(a, shape).ravel() for k, a in params.items()}
+    v0f = np.broadcast_to(v0, shape).ravel()
+    n = v0f.size
+    results = {k: np.empty(n) for k in _METRICS}
+    fallback = np.zeros(n, bool)
+
+    def run(start):
+        sl = slice(start, min(start + chunk, n))
+        num, den = cls.crash_polynomials(**{k: a[sl] for k, a in flat.items()})
+        num = np.broadcast_to(num, (den.shape[0], num.shape[-1]))
+        p = _roots(den)
+        dp = _derivative_at_roots(p)
+        nval = np.zeros_like(p)
+        for j in range(num.shape[1]):
+            nval = nval * p + num[:, j, None]
+        R = v0f[sl, None] * nval / dp
+        clustered = modal._relative_gap(p) < 1e-7
+        m = _chunk_metrics(R, p, v0f[sl])
+        for k in _METRICS:
+            results[k][sl] = m[k]
+        fallback[sl] = clustered
+
+    starts = range(0, n, chunk)
+    workers = modal._WORKERS if workers is None else int(workers)
+    if workers > 1 and n > chunk:
+        with ThreadPoolExecutor(workers) as pool:
+            list(pool.map(run, starts))
+    else:
+        for s in starts:
+            run(s)
+    for i in np.flatnonzero(fallback):
+        # near-repeated poles: the residue expansion cancels; use the exact kernel
+        model_i = cls(**{k: float(a[i]) for k, a in flat.items()})
+        met = model_i.crash(float(v0f[i])).metrics
+        for k in _METRICS:
+            results[k][i] = getattr(met, k)
+    return SweepResult(**{k: v.reshape(shape) for k, v in results.items()},
+                       fallback=int(fallback.sum()))
+
+
+def _derivative_at_roots(p):
+    """prod_{j != i} (p_i - p_j) for each root: D'(p_i) of the monic polynomial."""
+    n = p.shape[1]
+    out = np.ones_like(p)
+    for i in range(n):
+        for j in range(n):
+            if i != j:
+                out[:, i] *= p[:, i] - p[:, j]
+    return out

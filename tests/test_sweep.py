@@ -1,0 +1,109 @@
+"""Vectorised design sweeps against the per-model exact crash metrics."""
+
+import numpy as np
+import pytest
+
+import crashctl as cc
+from crashctl.sweep import _METRICS
+
+COMPARED = ("max_crush", "time_of_max_crush", "separation_time", "rebound_velocity",
+            "restitution", "peak_deceleration")
+
+
+def random_designs(name, n, seed):
+    rng = np.random.default_rng(seed)
+    k = lambda: 10 ** rng.uniform(3, 7, n)  # noqa: E731
+    c = lambda: 10 ** rng.uniform(2, 6, n)  # noqa: E731
+    m = rng.uniform(500, 3000, n)
+    if name == "spring-mass":
+        return dict(k=k(), m=m)
+    if name in ("kelvin", "maxwell"):
+        return dict(k=k(), c=c(), m=m)
+    if name in ("hybrid1", "hybrid2"):
+        return dict(k1=k(), k2=k(), c=c(), m=m)
+    return dict(m1=m / 3, m2=m, k1=k(), k2=k(), c1=c(), c2=c())
+
+
+def assert_agrees(name, params, v0, result, rel=1e-6):
+    cls = cc.get_model(name)
+    n = next(iter(params.values())).size
+    cases = set()
+    for i in range(n):
+        model = cls(**{k: float(np.broadcast_to(v, (n,))[i]) for k, v in params.items()})
+        cases.add(model.pole_case)
+        met = model.crash(float(np.broadcast_to(v0, (n,))[i])).metrics
+        for key in COMPARED:
+            ours, ref = getattr(result, key)[i], getattr(met, key)
+            if key == "peak_deceleration" and np.isnan(met.separation_time):
+                # a sweep reports the peak of the contact phase only
+                assert np.isnan(ours)
+                continue
+            if np.isnan(ref):
+                assert np.isnan(ours), (key, model)
+            else:
+                assert ours == pytest.approx(ref, rel=rel, abs=1e-12), (key, model)
+    return cases
+
+
+@pytest.mark.parametrize("name", ["spring-mass", "kelvin", "maxwell", "hybrid1", "hybrid2", "two-mass"])
+def test_sweep_agrees_with_crash_metrics(name):
+    params = random_designs(name, 60, seed=11)
+    result = cc.sweep(name, v0=15.0, **params)
+    assert_agrees(name, params, 15.0, result)
+
+
+def test_sweep_reaches_three_real_root_hybrids():
+    # a subset chosen to contain the awkward corner: three distinct real roots
+    params = random_designs("hybrid1", 4000, seed=2)
+    cases = np.array([cc.Hybrid1(**{k: float(v[i]) for k, v in params.items()}).pole_case
+                      for i in range(4000)])
+    pick = np.concatenate([np.flatnonzero(cases == "three distinct real roots")[:25],
+                           np.flatnonzero(cases == "one real root and a complex pair")[:25]])
+    sub = {k: v[pick] for k, v in params.items()}
+    seen = assert_agrees("hybrid1", sub, 12.0, cc.sweep("hybrid1", v0=12.0, **sub))
+    assert "three distinct real roots" in seen
+
+
+def test_sweep_of_the_paper_hybrid():
+    h = cc.Hybrid1.from_coefficients(-32.75, 684.60, -500.00, m=873.0)
+    res = cc.sweep("hybrid1", v0=cc.kmh(35.0), **{k: np.array([v]) for k, v in h.parameters.items()})
+    assert res.max_crush[0] == pytest.approx(0.516, abs=1e-3)
+    assert res.time_of_max_crush[0] == pytest.approx(0.1044, abs=5e-4)
+
+
+def test_broadcasting_chunks_and_threads_do_not_change_results():
+    k = np.logspace(4, 7, 40)[:, None]
+    c = np.logspace(2, 5.5, 30)[None, :]
+    one = cc.sweep("kelvin", v0=15.0, k=k, c=c, m=1500.0, chunk=100_000, workers=1)
+    many = cc.sweep("kelvin", v0=15.0, k=k, c=c, m=1500.0, chunk=97, workers=2)
+    assert one.max_crush.shape == (40, 30)
+    for key in _METRICS:
+        np.testing.assert_array_equal(getattr(one, key), getattr(many, key))
+
+
+def test_designs_that_never_stop_or_never_separate_give_nan():
+    # an overdamped Maxwell model: the damper yields for good, the crush creeps on
+    res = cc.sweep("maxwell", v0=15.0, k=np.array([1e7]), c=np.array([1e2]), m=1000.0)
+    met = cc.Maxwell(k=1e7, c=1e2, m=1000.0).crash(15.0).metrics
+    assert np.isnan(met.time_of_max_crush) == np.isnan(res.time_of_max_crush[0])
+
+
+def test_repeated_roots_use_the_exact_kernel():
+    # a triple root r: t = 3r, u = 3r², v = r³
+    r = -30.0
+    h = cc.Hybrid1.from_coefficients(3 * r, 3 * r * r, r ** 3, m=1000.0)
+    res = cc.sweep("hybrid1", v0=10.0, **{k: np.array([v]) for k, v in h.parameters.items()})
+    assert res.fallback == 1
+    met = h.crash(10.0).metrics
+    assert res.max_crush[0] == pytest.approx(met.max_crush, rel=1e-9)
+
+
+def test_bad_sweep_requests():
+    with pytest.raises(ValueError, match="k must be finite and positive"):
+        cc.sweep("kelvin", v0=15.0, k=np.array([1e5, -1.0]), c=1e3, m=1e3)
+    with pytest.raises(TypeError, match="missing c"):
+        cc.sweep("kelvin", v0=15.0, k=1e5, m=1e3)
+    with pytest.raises(ValueError, match="v0 must be finite and positive"):
+        cc.sweep("kelvin", v0=np.nan, k=1e5, c=1e3, m=1e3)
+    with pytest.raises(ValueError, match="shape mismatch|broadcast"):
+        cc.sweep("kelvin", v0=15.0, k=np.ones(3), c=np.ones(4), m=1e3)
