@@ -24,6 +24,7 @@ __all__ = ["sweep", "SweepResult"]
 
 _GRID = 24
 _NEWTON = 40
+_MAX_LOBES = 256  # local maxima of the deceleration visited for the peak, at most
 _METRICS = ("max_crush", "time_of_max_crush", "separation_time", "rebound_velocity",
             "restitution", "peak_deceleration", "time_of_peak_deceleration")
 
@@ -146,22 +147,26 @@ def _at(R, p, t, order):
     return (R * p ** order * np.exp(p * t[:, None])).real.sum(axis=1)
 
 
-def _on_grid(R, p, t0, h, orders, points=_GRID):
-    """The expansion's derivatives `orders` on the grids t0 + j h, j < points: (len(orders), P, G)."""
-    start = R * np.exp(p * t0[:, None])
+def _on_grid(R, p, t0, h, order, points=_GRID):
+    """The expansion's `order`-th derivative on the grids t0 + j h, j < points: (P, points).
+
+    Powers of exp(p h) by cumulative products (one complex product a point)
+    and the real part taken as two real products.
+    """
+    c = R * p ** order * np.exp(p * t0[:, None])
     step = np.exp(p * h[:, None])
-    powers = np.cumprod(np.broadcast_to(step[:, :, None], step.shape + (points,)), axis=2)
-    powers = np.concatenate([np.ones(step.shape + (1,)), powers[:, :, :-1]], axis=2)
-    base = start[:, :, None] * powers
-    return [np.einsum("pk,pkg->pg", p ** o, base).real if o else base.real.sum(axis=1)
-            for o in orders]
+    powers = np.empty(step.shape + (points,), complex)
+    powers[:, :, 0] = 1.0
+    np.cumprod(np.broadcast_to(step[:, :, None], step.shape + (points - 1,)), axis=2,
+               out=powers[:, :, 1:])
+    return (c.real[:, :, None] * powers.real - c.imag[:, :, None] * powers.imag).sum(axis=1)
 
 
-def _first_crossing(R, p, t0, h, order, rising, limit):
+def _first_crossing(R, p, t0, h, order, rising, limit, h_max=None):
     """Bracket [lo, hi] of the first zero of the `order`-th derivative after t0.
 
     Scans a grid of _GRID points of spacing h per design; designs without a
-    sign change scan the next stretch, with the spacing doubled, until `limit`.
+    sign change scan the next stretch, with the spacing quadrupled, until `limit`.
     Returns lo, hi (NaN where no zero before limit).
     """
     P = t0.size
@@ -170,7 +175,7 @@ def _first_crossing(R, p, t0, h, order, rising, limit):
     todo = np.arange(P)
     start, step = t0.copy(), h.copy()
     while todo.size:
-        (y,) = _on_grid(R[todo], p[todo], start[todo], step[todo], [order])
+        y = _on_grid(R[todo], p[todo], start[todo], step[todo], order)
         s0, s1 = y[:, :-1], y[:, 1:]
         hit = (s0 < 0) & (s1 >= 0) if rising else (s0 > 0) & (s1 <= 0)
         found = hit.any(axis=1)
@@ -180,7 +185,7 @@ def _first_crossing(R, p, t0, h, order, rising, limit):
         hi[idx] = lo[idx] + step[idx]
         rest = todo[~found]
         start[rest] += (_GRID - 1) * step[rest]
-        step[rest] *= 2
+        step[rest] = step[rest] * 4 if h_max is None else np.minimum(step[rest] * 4, h_max[rest])
         todo = rest[start[rest] < limit[rest]]
     return lo, hi
 
@@ -189,15 +194,21 @@ def _newton(R, p, lo, hi, order):
     """Zero of the `order`-th derivative in [lo, hi] (a sign change), safeguarded Newton.
 
     Each design stops on its own convergence, so a design's result does not
-    depend on the other designs of its chunk.
+    depend on the other designs of its chunk. NaN where [lo, hi] holds no sign change.
     """
     t = 0.5 * (lo + hi)
     f_lo = _at(R, p, lo, order)
-    live = np.arange(t.size)
+    f_hi = _at(R, p, hi, order)
+    valid = (np.sign(f_lo) != np.sign(f_hi)) | (f_lo == 0) | (f_hi == 0)
+    t[~valid] = np.nan
+    live = np.flatnonzero(valid)
     for _ in range(_NEWTON):
         Rl, pl, tl = R[live], p[live], t[live]
-        f = _at(Rl, pl, tl, order)
-        df = _at(Rl, pl, tl, order + 1)
+        terms = Rl * pl ** order * np.exp(pl * tl[:, None])
+        f = terms.real.sum(axis=1)
+        df = (terms * pl).real.sum(axis=1)
+        # the sum's rounding: below it Newton only dithers
+        noise = 64 * np.finfo(float).eps * np.abs(terms).sum(axis=1)
         same = np.sign(f) == np.sign(f_lo[live])
         lo[live] = np.where(same, tl, lo[live])
         hi[live] = np.where(same, hi[live], tl)
@@ -206,24 +217,37 @@ def _newton(R, p, lo, hi, order):
             new = tl - f / df
         bad = ~np.isfinite(new) | (new <= lo[live]) | (new >= hi[live])
         new = np.where(bad, 0.5 * (lo[live] + hi[live]), new)
-        new = np.where(f == 0, tl, new)
+        new = np.where(np.abs(f) <= noise, tl, new)
         t[live] = new
-        live = live[np.abs(new - tl) > 1e-15 * np.abs(tl)]
+        live = live[(np.abs(new - tl) > 1e-14 * np.abs(tl))
+                    & (hi[live] - lo[live] > 1e-14 * np.abs(tl)) & (np.abs(f) > noise)]
         if live.size == 0:
             break
     return t
 
 
 def _chunk_metrics(R, p, v0):
-    """Metrics for designs with expansion (R, p): dict of (P,) arrays."""
+    """Metrics for designs with expansion (R, p): dict of (P,) arrays.
+
+    R, p hold one pole of each conjugate pair (with twice its residue) and
+    the real poles, so every evaluation is the real part of a short sum.
+    """
     P = R.shape[0]
-    scale = np.abs(p).max(axis=1)
-    nonzero = np.where(np.abs(p) > 1e-9 * scale[:, None], np.abs(p), np.inf).min(axis=1)
-    h = (2 * np.pi / scale) / (_GRID - 1)
+    mod = np.abs(p)
+    scale = mod.max(axis=1)
+    live_pole = mod > 1e-9 * scale[:, None]
+    nonzero = np.where(live_pole, mod, np.inf).min(axis=1)
+    # the first scan spans one period at the geometric mean of the poles' moduli
+    typical = np.exp(np.where(live_pole, np.log(np.where(live_pole, mod, 1.0)), 0.0).sum(axis=1)
+                     / live_pole.sum(axis=1))
+    # ... but never coarser than a sixth of the fastest oscillation's period,
+    # so the first event of an oscillating response is not stepped over
+    h_osc = np.pi / (3 * np.maximum(np.abs(p.imag).max(axis=1), 1e-300))
+    h = np.minimum((2 * np.pi / typical) / (_GRID - 1), h_osc)
     limit = 60.0 / nonzero
     zero = np.zeros(P)
     out = {k: np.full(P, np.nan) for k in _METRICS}
-    lo, hi = _first_crossing(R, p, zero, h, 1, rising=False, limit=limit)
+    lo, hi = _first_crossing(R, p, zero, h, 1, rising=False, limit=limit, h_max=h_osc)
     ok = np.flatnonzero(np.isfinite(lo))
     if ok.size == 0:
         return out
@@ -231,7 +255,8 @@ def _chunk_metrics(R, p, v0):
     t_m = _newton(Ro, po, lo[ok], hi[ok], 1)
     out["time_of_max_crush"][ok] = t_m
     out["max_crush"][ok] = _at(Ro, po, t_m, 0)
-    lo2, hi2 = _first_crossing(Ro, po, t_m, h[ok], 2, rising=True, limit=t_m + limit[ok])
+    lo2, hi2 = _first_crossing(Ro, po, t_m, h[ok], 2, rising=True, limit=t_m + limit[ok],
+                               h_max=h_osc[ok])
     sep = np.isfinite(lo2)
     idx = ok[sep]
     Rs, ps = Ro[sep], po[sep]
@@ -240,30 +265,29 @@ def _chunk_metrics(R, p, v0):
     out["separation_time"][idx] = t_s
     out["rebound_velocity"][idx] = v_r
     out["restitution"][idx] = np.abs(v_r) / v0[idx]
-    # peak deceleration over the contact phase: the lowest acceleration on a
-    # grid over [0, t_sep] fine enough for the fastest pole (16 points a
-    # period, designs grouped by that need), then on finer grids about it,
-    # refined to the jerk zero there (or kept at an end of the phase)
-    need = 16 * t_s * np.abs(ps).max(axis=1) / (2 * np.pi)
-    points = np.clip(2 ** np.ceil(np.log2(np.maximum(need, 4 * _GRID))), 4 * _GRID, 4096).astype(int)
-    best_t, best_a = np.empty(idx.size), np.empty(idx.size)
-    lo3, width = np.zeros(idx.size), t_s.copy()
-    for count in np.unique(points):
-        g = np.flatnonzero(points == count)
-        for n_points in (count, _GRID, _GRID):
-            hs = width[g] / (n_points - 1)
-            (acc,) = _on_grid(Rs[g], ps[g], lo3[g], hs, [2], n_points)
-            j = np.argmin(acc, axis=1)
-            best_t[g] = lo3[g] + j * hs
-            best_a[g] = acc[np.arange(g.size), j]
-            lo3[g] = np.clip(best_t[g] - hs, 0.0, None)
-            width[g] = np.minimum(best_t[g] + hs, t_s[g]) - lo3[g]
-    rows = np.flatnonzero((_at(Rs, ps, lo3, 3) < 0) & (_at(Rs, ps, lo3 + width, 3) > 0))
-    if rows.size:
-        tz = _newton(Rs[rows], ps[rows], lo3[rows], lo3[rows] + width[rows], 3)
-        az = _at(Rs[rows], ps[rows], tz, 2)
-        better = az < best_a[rows]
-        best_t[rows[better]], best_a[rows[better]] = tz[better], az[better]
+    # peak deceleration of the contact phase: the deceleration at impact or at
+    # a local maximum (jerk rising through zero) before separation; every
+    # maximum is visited (an oscillation has one a period)
+    best_t = np.zeros(idx.size)
+    best_a = _at(Rs, ps, best_t, 2)
+    start = np.zeros(idx.size)
+    live = np.arange(idx.size)
+    hp = np.minimum(h[ok][sep], t_s / (_GRID - 1))
+    for _ in range(_MAX_LOBES):
+        lo3, hi3 = _first_crossing(Rs[live], ps[live], start[live], hp[live], 3, rising=True,
+                                   limit=t_s[live], h_max=h_osc[ok][sep][live])
+        found = np.isfinite(lo3) & (lo3 < t_s[live])
+        live, lo3, hi3 = live[found], lo3[found], np.minimum(hi3[found], t_s[live[found]])
+        if live.size == 0:
+            break
+        tz = _newton(Rs[live], ps[live], lo3, hi3, 3)
+        inside = np.isfinite(tz)
+        live, tz = live[inside], tz[inside]
+        hi3 = hi3[inside]
+        az = _at(Rs[live], ps[live], tz, 2)
+        better = az < best_a[live]
+        best_t[live[better]], best_a[live[better]] = tz[better], az[better]
+        start[live] = hi3
     out["peak_deceleration"][idx] = -best_a
     out["time_of_peak_deceleration"][idx] = best_t
     return out
@@ -320,11 +344,20 @@ def sweep(model, v0, *, chunk=32768, workers=None, **parameters):
         for j in range(num.shape[1]):
             nval = nval * p + num[:, j, None]
         R = v0f[sl, None] * nval / dp
-        clustered = modal._relative_gap(p) < 1e-7
-        m = _chunk_metrics(R, p, v0f[sl])
-        for k in _METRICS:
-            results[k][sl] = m[k]
-        fallback[sl] = clustered
+        fallback[sl] = modal._relative_gap(p) < 1e-7
+        # one pole of each conjugate pair, twice its residue; designs grouped
+        # by how many poles remain
+        upper = p.imag >= 0
+        R = R * np.where(p.imag > 0, 2.0, 1.0)
+        order = np.argsort(~upper, axis=1, kind="stable")
+        p, R = np.take_along_axis(p, order, axis=1), np.take_along_axis(R, order, axis=1)
+        kept = upper.sum(axis=1)
+        rows = np.arange(sl.start, sl.stop)
+        for count in np.unique(kept):
+            g = np.flatnonzero(kept == count)
+            m = _chunk_metrics(R[g, :count], p[g, :count], v0f[rows[g]])
+            for k in _METRICS:
+                results[k][rows[g]] = m[k]
 
     starts = range(0, n, chunk)
     workers = modal._WORKERS if workers is None else int(workers)
