@@ -7,6 +7,7 @@ parameters, with exact crash responses, metrics and energies.
 """
 
 from . import datasets
+from .batch import BatchResult, fit_many
 from .filters import cfc_filter, cfc_magnitude
 from .fitting import Comparison, FitResult, GoodnessOfFit, compare, fit
 from .kinematics import Kinematics
@@ -20,7 +21,7 @@ from .units import G0, g_to_ms2, kmh, ms2_to_g, to_kmh
 
 __version__ = "0.1.0"
 
-__all__ = ["datasets", "cfc_filter", "cfc_magnitude", "Comparison", "FitResult", "GoodnessOfFit",
+__all__ = ["datasets", "BatchResult", "fit_many", "cfc_filter", "cfc_magnitude", "Comparison", "FitResult", "GoodnessOfFit",
            "compare", "fit", "ChannelInfo", "Pulse", "CrashDataError", "read_csv", "read_mme",
            "read_nhtsa", "write_mme", "SweepResult", "sweep", "Kinematics", "CrashMetrics", "crash_metrics", "MODELS", "CrashModel",
            "CrashResponse", "Hybrid1", "Hybrid2", "Kelvin", "Maxwell", "SpringMass", "TwoMass",
