@@ -17,12 +17,13 @@ from .models import (MODELS, CrashModel, CrashResponse, Hybrid1, Hybrid2, Kelvin
 from .pulse import ChannelInfo, Pulse
 from .readers import CrashDataError, read_csv, read_mme, read_nhtsa, write_mme
 from .sweep import SweepResult, sweep
+from .unloading import TwoPhase, TwoPhaseResponse
 from .units import G0, g_to_ms2, kmh, ms2_to_g, to_kmh
 
 __version__ = "0.1.0"
 
 __all__ = ["datasets", "BatchResult", "fit_many", "cfc_filter", "cfc_magnitude", "Comparison", "FitResult", "GoodnessOfFit",
            "compare", "fit", "ChannelInfo", "Pulse", "CrashDataError", "read_csv", "read_mme",
-           "read_nhtsa", "write_mme", "SweepResult", "sweep", "Kinematics", "CrashMetrics", "crash_metrics", "MODELS", "CrashModel",
+           "read_nhtsa", "write_mme", "SweepResult", "sweep", "TwoPhase", "TwoPhaseResponse", "Kinematics", "CrashMetrics", "crash_metrics", "MODELS", "CrashModel",
            "CrashResponse", "Hybrid1", "Hybrid2", "Kelvin", "Maxwell", "SpringMass", "TwoMass",
            "get_model", "G0", "g_to_ms2", "kmh", "ms2_to_g", "to_kmh"]

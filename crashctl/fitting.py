@@ -25,7 +25,7 @@ from .kinematics import Kinematics
 from .models import Hybrid1, Hybrid2, TwoMass, _Hybrid, get_model
 from .units import G0
 
-__all__ = ["fit", "compare", "FitResult", "Comparison", "GoodnessOfFit", "goodness_of_fit"]
+__all__ = ["fit", "fit_two_phase", "compare", "DEFAULT_MODELS", "FitResult", "Comparison", "GoodnessOfFit", "goodness_of_fit"]
 
 _SIGNALS = ("crush", "velocity", "acceleration")
 _OBJECTIVES = {"crush": {"crush": 1.0},
@@ -459,6 +459,9 @@ class FitResult:
     metrics : dict
         For each metric key: ``{"test": ..., "model": ..., "error_percent": ...}``.
     starts, iterations : int
+    contact_statistics : GoodnessOfFit
+        Of the crush from impact to the test's separation, the span on which
+        `compare` ranks every model (single- and two-phase alike).
     """
 
     model: object
@@ -479,6 +482,7 @@ class FitResult:
     metrics: dict = field(repr=False)
     starts: int = 0
     iterations: int = 0
+    contact_statistics: GoodnessOfFit | None = None
 
     @property
     def name(self):
@@ -591,7 +595,8 @@ def fit(model, data, *, window="end", objective="crush", weights=None, initial=N
     ----------
     model : str or model class
         ``"spring-mass"``, ``"kelvin"``, ``"maxwell"``, ``"hybrid1"``, ``"hybrid2"``,
-        ``"two-mass"`` or the class.
+        ``"two-mass"`` or the class; a name with ``"+unloading"`` (e.g.
+        ``"hybrid1+unloading"``) fits a two-phase model, see `fit_two_phase`.
     data : Pulse or Kinematics
         The test; its impact speed and mass are used unless given.
     window : {'end', 'separation', 'tm'} or (start, stop), optional
@@ -629,6 +634,9 @@ def fit(model, data, *, window="end", objective="crush", weights=None, initial=N
     >>> round(result.parameters["k"]), round(result.parameters["c"])
     (600000, 20000)
     """
+    if isinstance(model, str) and model.strip().lower().endswith("+unloading"):
+        return fit_two_phase(model.strip()[:-len("+unloading")], data, mass=mass, v0=v0,
+                             initial=initial)
     cls = get_model(model)
     kin = _as_kinematics(data)
     v0 = kin.v0 if v0 is None else float(v0)
@@ -665,6 +673,124 @@ def fit(model, data, *, window="end", objective="crush", weights=None, initial=N
                            f"objective {weights})")
     return _result(cls, problem, theta[best], kin, seg, (start, stop), rule, weights,
                    len(candidates), iterations)
+
+
+def fit_two_phase(loading, data, *, mass=None, v0=None, initial=None):
+    """Fit a two-phase model (loading law, then elastic unloading) phase by phase.
+
+    The loading law is fitted on [0, t_m] of the test with equal weights on
+    crush and velocity (each scaled by its RMS), so that the model stops
+    where the test stops; then the unloading law (k_u, x_p) is fitted on the
+    test's unloading phase, t_m to separation, to crush and velocity. The
+    unloading law is searched as x_p = s C and a returned energy
+    ½ k_u (C − x_p)² = r S_m (S_m the energy the loading law stores at C),
+    0 < s, r < 1, so every fit is physical (0 <= x_p < C, k_u > 0, no
+    energy created). Statistics are over the contact phase, 0 to the test's
+    separation.
+
+    Parameters
+    ----------
+    loading : str or model class
+        The loading law (single-mass models).
+    data : Pulse or Kinematics
+    mass, v0 : float, optional
+        As for `fit`.
+    initial : dict, optional
+        Starting point of the loading law (as for `fit`).
+
+    Returns
+    -------
+    FitResult
+        `model` is a `crashctl.TwoPhase`; `parameters` holds the loading
+        law's and ``k_u``, ``x_p``.
+    """
+    from scipy.optimize import least_squares
+
+    from .unloading import TwoPhase
+
+    cls = get_model(loading)
+    kin = _as_kinematics(data)
+    tm_test, sep_test = kin.metrics.time_of_max_crush, kin.metrics.separation_time
+    if not (np.isfinite(tm_test) and np.isfinite(sep_test)):
+        raise ValueError("a two-phase fit needs a test that stops and separates in its record "
+                         f"(t_m = {tm_test}, separation = {sep_test})")
+    stage1 = fit(cls, kin, window="tm", objective="kinematics", mass=mass, v0=v0, initial=initial)
+    law = stage1.model
+    v0 = stage1.test.v0 if v0 is None else float(v0)
+    plastic = TwoPhase.purely_plastic(law).switch(v0)
+    C, t_m, F_m = plastic["C"], plastic["t_m"], plastic["F_m"]
+    stored = float(law.crash(v0, t=np.array([0.0, t_m])).stored_energy[-1])
+    seg = kin.window(tm_test, sep_test)
+    sx = max(np.sqrt(np.mean(seg.crush ** 2)), 1e-12)
+    sv = max(np.sqrt(np.mean(seg.velocity ** 2)), 1e-12)
+    m = law.m
+
+    def unloading(q):
+        s, r = 1 / (1 + np.exp(-q[0])), 1 / (1 + np.exp(-q[1]))
+        x_p = s * C
+        k_u = 2 * r * stored / (C - x_p) ** 2
+        return k_u, x_p
+
+    tau = seg.time - t_m
+
+    def residuals(q):
+        # the unloading phase in closed form (TwoPhase.evaluate), from the model's own t_m
+        k_u, x_p = unloading(q)
+        w = np.sqrt(k_u / m)
+        amp = C - x_p
+        phase = np.clip(w * tau, 0.0, np.pi / 2)
+        beyond = np.maximum(w * tau - np.pi / 2, 0.0) / w
+        x = np.where(tau <= 0, C, x_p + amp * np.cos(phase) - amp * w * beyond)
+        v = np.where(tau <= 0, 0.0, -amp * w * np.sin(phase))
+        return np.concatenate([(x - seg.crush) / sx, (v - seg.velocity) / sv])
+
+    # starts: force continuity at a few permanent sets, and the test's rebound energy
+    r_test = np.clip(0.5 * m * kin.metrics.rebound_velocity ** 2 / stored, 1e-4, 0.999)
+    starts = []
+    for s0 in (0.5, 0.8, 0.95):
+        r_cont = np.clip(0.5 * F_m * (1 - s0) * C / stored, 1e-4, 0.999)
+        for r0 in (r_test, r_cont):
+            starts.append([np.log(s0 / (1 - s0)), np.log(r0 / (1 - r0))])
+    best = min((least_squares(residuals, q0, bounds=([-12.0, -12.0], [12.0, 12.0]), xtol=1e-12,
+                              ftol=1e-12, gtol=1e-12) for q0 in starts),
+               key=lambda sol: sol.cost)
+    k_u, x_p = unloading(best.x)
+    model = TwoPhase(law, k_u=k_u, x_p=x_p)
+    response = model.crash(v0, t=kin.time)
+    contact = kin.time <= sep_test
+    n_par = len(law.parameters) - 1 + 2
+    stats = {s: _gof(getattr(kin, s)[contact], getattr(response, s)[contact], n_par)
+             for s in _SIGNALS}
+    # standard errors of the unloading law from the Jacobian of its own stage
+    J = best.jac
+    try:
+        cov = np.linalg.inv(J.T @ J) * (2 * best.cost / max(J.shape[0] - 2, 1))
+        dq = np.sqrt(np.clip(np.diag(cov), 0, None))
+    except np.linalg.LinAlgError:
+        dq = np.full(2, np.nan)
+    eps = 1e-6
+    grad = [np.array(unloading(best.x + eps * e)) - np.array(unloading(best.x - eps * e))
+            for e in np.eye(2)]
+    se_unl = np.sqrt(sum((g / (2 * eps) * d) ** 2 for g, d in zip(grad, dq)))
+    params = {**law.parameters, "k_u": k_u, "x_p": x_p}
+    se = {**stage1.standard_errors, "k_u": float(se_unl[0]), "x_p": float(se_unl[1])}
+    model_m, test_m = response.metrics, kin.metrics
+    metrics = {}
+    for key in _METRIC_KEYS:
+        a, b = getattr(test_m, key), getattr(model_m, key)
+        err = 100 * (b - a) / abs(a) if np.isfinite(a) and np.isfinite(b) and a != 0 else np.nan
+        metrics[key] = {"test": float(a), "model": float(b), "error_percent": float(err)}
+    notes = list(stage1.notes)
+    notes.append(f"loading law fitted on 0–{tm_test:.4f} s (crush and velocity), unloading on "
+                 f"{tm_test:.4f}–{sep_test:.4f} s; x_p = {x_p / C:.3f} C, returned energy "
+                 f"{0.5 * k_u * (C - x_p) ** 2 / stored:.3f} of the energy stored at C")
+    return FitResult(model=model, parameters=params, standard_errors=se, statistics=stats["crush"],
+                     statistics_by_signal=stats, window=(0.0, float(sep_test)), window_rule="two-phase",
+                     objective={"crush": 1.0, "velocity": 1.0}, coefficients=stage1.coefficients,
+                     hybrid1=stage1.hybrid1, hybrid2=stage1.hybrid2, constraints=stage1.constraints,
+                     notes=tuple(notes), response=response, test=kin, metrics=metrics,
+                     starts=stage1.starts + len(starts), iterations=stage1.iterations + best.nfev,
+                     contact_statistics=stats["crush"])
 
 
 def _initial_theta(problem, initial):
@@ -735,10 +861,18 @@ def _result(cls, problem, theta, kin, seg, window, rule, weights, n_starts, iter
         h2 = model if isinstance(model, Hybrid2) else model.equivalent()
         constraints = model.constraints
     return FitResult(model=model, parameters=params, standard_errors=se, statistics=stats["crush"],
+                     contact_statistics=_contact_gof(kin, response, p),
                      statistics_by_signal=stats, window=tuple(window), window_rule=rule,
                      objective=dict(weights), coefficients=coefficients, hybrid1=h1, hybrid2=h2,
                      constraints=constraints, notes=tuple(notes), response=response, test=kin,
                      metrics=metrics, starts=n_starts, iterations=iterations)
+
+
+def _contact_gof(kin, response, p):
+    """Crush goodness of fit from impact to the test's separation (or the whole record)."""
+    stop = kin.metrics.separation_time
+    inside = kin.time <= (stop if np.isfinite(stop) else kin.time[-1])
+    return _gof(kin.crush[inside], response.crush[inside], p)
 
 
 def _gof(y, yhat, p):
@@ -766,7 +900,7 @@ def _hybrid_limits(model):
 
 @dataclass(frozen=True)
 class Comparison:
-    """Fits of several models to one test, ranked by crush RMSE (best first)."""
+    """Fits of several models to one test, ranked by crush RMSE from impact to separation."""
 
     results: tuple
 
@@ -787,28 +921,36 @@ class Comparison:
         """One dict per model: statistics and metric errors."""
         out = []
         for rank, r in enumerate(self.results, 1):
-            row = {"rank": rank, "model": r.model.name, **r.statistics.as_dict()}
+            row = {"rank": rank, "model": r.model.name, **r.statistics.as_dict(),
+                   "contact_rmse": r.contact_statistics.rmse}
             row.update({f"{k}_error_percent": r.metrics[k]["error_percent"] for k in _METRIC_KEYS})
             out.append(row)
         return out
 
     def table(self):
         """The ranking as text."""
-        head = (f"{'rank':>4}  {'model':<12}{'RMSE [mm]':>10}{'R²':>10}{'C err':>8}"
+        head = (f"{'rank':>4}  {'model':<19}{'contact RMSE [mm]':>18}{'R²':>10}{'C err':>8}"
                 f"{'t_m err':>9}{'v′ err':>8}{'peak err':>9}")
         lines = [head]
         for row in self.rows():
             errs = [row[f"{k}_error_percent"] for k in ("max_crush", "time_of_max_crush",
                                                         "rebound_velocity", "peak_deceleration")]
-            lines.append(f"{row['rank']:>4}  {row['model']:<12}{row['rmse'] * 1e3:10.2f}"
+            lines.append(f"{row['rank']:>4}  {row['model']:<19}{row['contact_rmse'] * 1e3:18.2f}"
                          f"{row['rsquare']:10.5f}" + "".join(
                              f"{e:7.1f}%" if np.isfinite(e) else f"{'—':>8}" for e in errs))
         return "\n".join(lines)
 
 
-def compare(data, models=("spring-mass", "kelvin", "maxwell", "hybrid1", "hybrid2", "two-mass"),
-            **options):
-    """Fit several models to one test and rank them by crush RMSE.
+DEFAULT_MODELS = ("spring-mass", "kelvin", "maxwell", "hybrid1", "hybrid2", "two-mass",
+                  "kelvin+unloading", "hybrid1+unloading", "hybrid2+unloading")
+
+
+def compare(data, models=DEFAULT_MODELS, **options):
+    """Fit several models to one test and rank them by crush RMSE over the contact phase.
+
+    Every model is ranked on the same span, impact to the test's separation,
+    so single-phase fits (over the window asked for) and two-phase fits
+    compare fairly.
 
     Parameters
     ----------
@@ -821,5 +963,9 @@ def compare(data, models=("spring-mass", "kelvin", "maxwell", "hybrid1", "hybrid
     -------
     Comparison
     """
-    results = [fit(m, data, **options) for m in models]
-    return Comparison(tuple(sorted(results, key=lambda r: r.statistics.rmse)))
+    results = []
+    for m in models:
+        two_phase = isinstance(m, str) and m.strip().lower().endswith("+unloading")
+        opts = {k: v for k, v in options.items() if k in ("mass", "v0")} if two_phase else options
+        results.append(fit(m, data, **opts))
+    return Comparison(tuple(sorted(results, key=lambda r: r.contact_statistics.rmse)))

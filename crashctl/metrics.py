@@ -98,7 +98,9 @@ def _first_crossing(y, start, rising):
     """
     z = -np.asarray(y[start:]) if rising else np.asarray(y[start:])
     floor = 1e-13 * np.abs(y).max()
-    pos, neg = z > floor, z < -floor
+    # an exact zero counts as reaching the other side (free flight after
+    # separation has zero acceleration); dither within the band does not
+    pos, neg = z > floor, (z < -floor) | (z == 0)
     seen_pos = np.maximum.accumulate(pos)
     q = np.flatnonzero(neg & np.concatenate([[False], seen_pos[:-1]]))
     if q.size == 0:

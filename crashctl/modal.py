@@ -219,25 +219,34 @@ def exp_divided_differences(nodes, t):
             rec = (table[(i + 1, j)] - table[(i, j - 1)]) / safe[:, None]
             close = (np.abs(d)[:, None] * t) <= 1.0
             if close.any():
-                run = nodes[:, i:j + 1]
-                c = run.mean(axis=1)
-                z = run - c[:, None]
-                # h_m(z_1..z_L) by adding one variable at a time
-                h = np.zeros((P, _TAYLOR_TERMS), complex)
-                h[:, 0] = 1.0
-                h_prev = np.zeros_like(h)
-                for var in range(length):
-                    h_prev[:] = h
-                    for m in range(1, _TAYLOR_TERMS):
-                        h[:, m] = h_prev[:, m] + z[:, var] * h[:, m - 1]
-                series = np.zeros((P, t.size), complex)
-                for m in range(_TAYLOR_TERMS - 1, -1, -1):
-                    power = m + length - 1
-                    series = series + h[:, m, None] * (t ** power / math.factorial(power))
-                taylor = np.exp(c[:, None] * t) * series
-                rec = np.where(close, taylor, rec)
+                rec = _taylor_where(close, rec, nodes[:, i:j + 1], t, length)
             table[(i, j)] = rec
     return np.stack([table[(0, k)] for k in range(n)], axis=1)
+
+
+def _taylor_where(close, rec, run, t, length):
+    """`rec`, with the Taylor series of the run's divided difference where `close`.
+
+    The series is evaluated everywhere and kept only where it converges
+    fast; elsewhere it may overflow, harmlessly.
+    """
+    P = run.shape[0]
+    c = run.mean(axis=1)
+    z = run - c[:, None]
+    # h_m(z_1..z_L) by adding one variable at a time
+    h = np.zeros((P, _TAYLOR_TERMS), complex)
+    h[:, 0] = 1.0
+    with np.errstate(over="ignore", invalid="ignore"):
+        for var in range(length):
+            h_prev = h.copy()
+            for m in range(1, _TAYLOR_TERMS):
+                h[:, m] = h_prev[:, m] + z[:, var] * h[:, m - 1]
+        series = np.zeros((P, t.size), complex)
+        for m in range(_TAYLOR_TERMS - 1, -1, -1):
+            power = m + length - 1
+            series = series + h[:, m, None] * (t ** power / math.factorial(power))
+        taylor = np.exp(c[:, None] * t) * series
+    return np.where(close, taylor, rec)
 
 
 def modal_response(A, z0, C, t, poles=None):
