@@ -55,5 +55,5 @@ def time_array(value, name="time", min_samples=2):
     if (steps <= 0).any():
         i = int(np.argmax(steps <= 0))
         raise ValueError(f"{name} must be strictly increasing; sample {i + 1} "
-                         f"({arr[i + 1]!r} s) does not follow sample {i} ({arr[i]!r} s)")
+                         f"({float(arr[i + 1])!r} s) does not follow sample {i} ({float(arr[i])!r} s)")
     return arr

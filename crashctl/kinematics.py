@@ -18,7 +18,7 @@ __all__ = ["Kinematics"]
 
 _METRIC_NAMES = ("max_crush", "time_of_max_crush", "separation_time", "rebound_velocity",
                  "restitution", "delta_v", "peak_deceleration", "time_of_peak_deceleration",
-                 "mean_deceleration", "energy_absorbed", "energy_dissipated")
+                 "mean_deceleration", "energy_absorbed", "energy_dissipated", "peak_deceleration_g")
 
 
 class Kinematics(ct.TimeResponseData):
@@ -70,6 +70,10 @@ class Kinematics(ct.TimeResponseData):
         for name, values in (extra or {}).items():
             rows.append(sample_array(name, values, n))
             labels.append(name)
+        if v0 is None and not rows[1][0] > 0:
+            raise ValueError(f"the velocity starts at {rows[1][0]!r} m/s, but a crash record starts "
+                             "at the impact speed v0 > 0 (DESIGN conventions: velocity toward the "
+                             "barrier); give v0= or flip the sign")
         self.v0 = float(rows[1][0]) if v0 is None else positive_scalar("v0", v0)
         self.mass = None if mass is None else positive_scalar("mass", mass)
         super().__init__(time, np.vstack(rows), output_labels=labels, issiso=False,

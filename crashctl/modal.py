@@ -70,17 +70,22 @@ def residues(A, z0, C, poles=None):
     return np.einsum("...oi,...ip->...op", np.asarray(C, dtype=float), Z)
 
 
-def _relative_gap(poles):
-    """How nearly repeated the poles are: min |p_i - p_j| / max(|p_i|, |p_j|, 1e-3 max|p|).
+def _relative_gap(poles, norm=None):
+    """How nearly repeated the poles are: min |p_i - p_j| / max(|p_i|, |p_j|, floor).
 
-    Poles far below the set's largest are compared on the scale 1e-3 max|p|:
-    two poles near zero are as inaccurate as the largest pole is large.
+    Poles far below the set's largest are compared on the floor
+    1e-3 max|p| (two poles near zero are as inaccurate as the largest pole
+    is large) and, given the matrix norm, 1e-4 ||A|| (a defective block
+    splits by ~sqrt(eps ||A||) even when all its poles are tiny).
     """
     n = poles.shape[-1]
     if n < 2:
         return np.full(poles.shape[:-1], np.inf)
     a, b = poles[..., :, None], poles[..., None, :]
-    floor = 1e-3 * np.abs(poles).max(axis=-1)[..., None, None]
+    floor = 1e-3 * np.abs(poles).max(axis=-1)
+    if norm is not None:
+        floor = np.maximum(floor, 1e-4 * norm)
+    floor = floor[..., None, None]
     scale = np.maximum(np.maximum(np.maximum(np.abs(a), np.abs(b)), floor), np.finfo(float).tiny)
     gap = np.abs(a - b) / scale
     gap[..., np.arange(n), np.arange(n)] = np.inf
@@ -291,7 +296,7 @@ def modal_response(A, z0, C, t, poles=None):
     A = A.reshape(-1, n, n)
     poles = eigenvalues(A) if poles is None else np.asarray(poles).reshape(-1, n)
     out = np.empty((A.shape[0], C.shape[-2], t.size))
-    clustered = _relative_gap(poles) < CLUSTER_TOL
+    clustered = _relative_gap(poles, np.abs(A).sum(axis=-1).max(axis=-1)) < CLUSTER_TOL
     fast = np.flatnonzero(~clustered)
     if fast.size:
         _residue_sum(residues(A[fast], z0[fast], C[fast], poles[fast]), poles[fast], t,
@@ -305,20 +310,60 @@ def modal_response(A, z0, C, t, poles=None):
     return out.reshape(batch + out.shape[-2:])
 
 
+_COUNT = {1: "one", 2: "two", 3: "three", 4: "four", 5: "five", 6: "six"}
+_MULT = {1: "simple", 2: "double", 3: "triple", 4: "quadruple"}
+
+
+def _groups(values, rtol):
+    """Cluster poles whose pairwise distance is below rtol of their own size: multiplicities."""
+    values = list(values)
+    scale = max([abs(v) for v in values] + [0.0])
+    floor = 1e-9 * scale
+    groups = []
+    for v in sorted(values, key=lambda z: (z.real, z.imag)):
+        for g in groups:
+            if abs(v - g[0]) <= rtol * max(abs(v), abs(g[0]), floor):
+                g.append(v)
+                break
+        else:
+            groups.append([v])
+    return sorted((len(g) for g in groups), reverse=True)
+
+
+def _describe(mults, noun):
+    """'three distinct real roots', 'a double real root and a simple one', ..."""
+    n = sum(mults)
+    plural = "roots" if noun == "real root" else "pairs"
+    if all(m == 1 for m in mults):
+        if n == 1:
+            return f"one {noun}" if noun == "real root" else "a complex pair"
+        return f"{_COUNT.get(n, n)} distinct {noun.split()[0]} {plural}"
+    parts = []
+    for m in sorted(set(mults), reverse=True):
+        k = mults.count(m)
+        word = _MULT.get(m, f"{m}-fold")
+        parts.append(f"{'a' if k == 1 else _COUNT.get(k, k)} {word} "
+                     f"{noun if k == 1 else noun.split()[0] + ' ' + plural}")
+    if len(parts) == 2 and noun == "real root" and "simple" in parts[1] and parts[1].startswith("a "):
+        parts[1] = "a simple one"
+    return " and ".join(parts)
+
+
 def pole_case(poles, rtol=3e-5):
     """Describe a pole configuration: real or complex, distinct or repeated.
 
-    Poles closer than `rtol` (relative to the largest modulus) count as
-    repeated: rounding the coefficients splits a p-fold root by about eps**(1/p),
+    Poles closer than `rtol` of their own modulus count as repeated:
+    rounding the coefficients splits a p-fold root by about eps**(1/p),
     6e-6 for a triple root.
 
     Returns
     -------
     str
-        For a cubic one of ``"one real root and a complex pair"``,
-        ``"three distinct real roots"``, ``"a double real root and a simple one"``,
-        ``"a triple real root"``; in general a phrase counting real roots,
-        complex pairs and repeated roots.
+        For a hybrid's cubic one of ``"one real root and a complex pair"``,
+        ``"three distinct real roots"``, ``"a double real root and a simple
+        one"``, ``"a triple real root"``; in general the real roots and the
+        complex pairs with their multiplicities (``"a double complex pair"``,
+        ``"two double real roots"``, ...).
 
     Examples
     --------
@@ -326,29 +371,23 @@ def pole_case(poles, rtol=3e-5):
     'one real root and a complex pair'
     >>> pole_case([-4.0, -4.0, -9.0])
     'a double real root and a simple one'
+    >>> pole_case([-1 + 2j, -1 - 2j, -1 + 2j, -1 - 2j])
+    'a double complex pair (repeated)'
     """
     p = np.asarray(poles, dtype=complex).ravel()
-    n = p.size
-    tol = rtol * max(np.abs(p).max(), np.finfo(float).tiny)
-    real = np.abs(p.imag) <= tol
-    pairs = int((~real).sum()) // 2
-    r = np.sort(p.real[real])
-    groups = np.split(r, np.flatnonzero(np.diff(r) > tol) + 1) if r.size else []
-    mults = sorted((g.size for g in groups), reverse=True)
-    n_real = r.size
-    if n == 3 and n_real == 3:
-        return {(1, 1, 1): "three distinct real roots", (2, 1): "a double real root and a simple one",
-                (3,): "a triple real root"}[tuple(mults)]
-    if n == 3 and pairs == 1:
-        return "one real root and a complex pair"
-    words = {0: "no", 1: "one", 2: "two", 3: "three", 4: "four"}
+    scale = max(np.abs(p).max(), np.finfo(float).tiny)
+    real = np.abs(p.imag) <= rtol * np.maximum(np.abs(p), 1e-9 * scale)
+    real_mults = _groups(p.real[real] + 0j, rtol) if real.any() else []
+    upper = p[~real & (p.imag > 0)]
+    pair_mults = _groups(upper, rtol) if upper.size else []
     parts = []
-    if n_real:
-        rep = sum(m for m in mults if m > 1)
-        parts.append(f"{words.get(n_real, n_real)} real root{'s' * (n_real > 1)}"
-                     + (f" ({rep} repeated)" if rep else ""))
-    if pairs:
-        parts.append(f"{words.get(pairs, pairs)} complex pair{'s' * (pairs > 1)}")
+    if real_mults:
+        parts.append(_describe(real_mults, "real root"))
+    if pair_mults:
+        text = _describe(pair_mults, "complex pair")
+        if any(m > 1 for m in pair_mults):
+            text += " (repeated)"
+        parts.append(text)
     return " and ".join(parts)
 
 

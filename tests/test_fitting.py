@@ -111,7 +111,7 @@ def nhtsa():
 
 
 def test_every_model_fits_nhtsa_10146(nhtsa):
-    comparison = cc.compare(nhtsa)
+    comparison = cc.compare(nhtsa, models=tuple(cc.MODELS))
     names = [r.model.name for r in comparison]
     assert sorted(names) == sorted(cc.MODELS)
     rmse = {r.model.name: r.statistics.rmse for r in comparison}
