@@ -662,7 +662,7 @@ def fit(model, data, *, window="end", objective="crush", weights=None, initial=N
     if initial is not None and not (starts == candidates[0]).all(axis=1).any():
         starts = np.vstack([candidates[0], starts])
     # a few iterations from every start, then the leader polished to convergence
-    theta, cost, it1 = _levenberg_marquardt(problem, starts, max_iter=5)
+    theta, cost, it1 = _levenberg_marquardt(problem, starts, max_iter=3)
     lead = int(np.argmin(cost))
     theta, cost, it2 = _levenberg_marquardt(problem, theta[lead:lead + 1], max_iter=300)
     iterations = it1 + it2

@@ -93,11 +93,12 @@ def _relative_gap(poles, norm=None):
 
 
 def _uniform_step(t):
-    """The step of a uniform grid `t`, or None."""
+    """The step of a uniform grid `t` (every time within 1e-13 of t[-1] of t0 + k dt), or None."""
     if t.size < 3:
         return None
-    steps = np.diff(t)
-    return float((t[-1] - t[0]) / (t.size - 1)) if np.ptp(steps) <= 1e-9 * abs(steps[0]) else None
+    dt = float((t[-1] - t[0]) / (t.size - 1))
+    drift = np.abs(t - (t[0] + dt * np.arange(t.size))).max()
+    return dt if drift <= 1e-13 * max(abs(t[-1]), abs(t[0])) else None
 
 
 def _mode_sum(R, poles, t, dt):
@@ -420,10 +421,12 @@ def quadratic_integral(A, z0, Q, t, states):
     n = A.shape[0]
     starts = np.concatenate([np.asarray(z0, float)[:, None], states[:, :-1]], axis=1)
     steps = np.diff(np.concatenate([[0.0], t]))
-    # group equal steps (a uniform grid needs one block exponential, not T)
-    keys = np.round(steps / max(t[-1], 1e-300), 12)
+    # group steps equal to 1e-12 of their own length (a uniform grid needs one
+    # block exponential, not T); a zero step (t[0] = 0) adds nothing
+    keys = np.where(steps > 0, np.round(np.log(np.where(steps > 0, steps, 1.0)), 12), -np.inf)
     uniq, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
-    W = np.stack([_gramian_increment(A, Q, steps[i]) for i in first])
+    W = np.stack([_gramian_increment(A, Q, steps[i]) if steps[i] > 0 else np.zeros((n, n))
+                  for i in first])
     inc = np.einsum("it,tij,jt->t", starts, W[inverse.ravel()], starts)
     return np.cumsum(inc)
 
