@@ -1,0 +1,510 @@
+"""Plots of crash tests and models: kinematics, energies, pole-zero maps and Bode plots.
+
+Pure helpers: each draws into the axes it is given (or new ones), returns
+``(fig, axes)`` and saves nothing. They take whatever describes a crash:
+
+- a measured test as `crashctl.Kinematics` or `crashctl.Pulse` (integrated);
+- a model response `crashctl.CrashResponse`;
+- a `crashctl.FitResult` (its model's response on the test's time base) or a
+  `crashctl.Comparison` (all of its fits);
+- for the system plots, a `crashctl.CrashModel` (or any of the above that
+  carries one).
+
+The figures follow the seed paper: `plot_kinematics` its Figs. 8–10
+(acceleration in g, velocity, crush; test against models), `plot_energy` its
+Fig. 11 (absorbed and kinetic energy) with the energy bookkeeping of one model
+(kinetic + stored per spring + dissipated per damper = ½ M v0²),
+`plot_pole_zero` and `plot_bode` the models as python-control systems
+(`control.pole_zero_plot`, `control.bode_plot` on ``model.tf()``).
+
+Examples
+--------
+>>> import crashctl as cc
+>>> h1 = cc.Hybrid1.from_coefficients(-32.75, 684.60, -500.00, m=873.0)
+>>> fig, axes = plot_kinematics(None, h1.crash(cc.kmh(35)), h1.equivalent().crash(cc.kmh(35)))
+>>> [ax.get_ylabel() for ax in axes]
+['acceleration [g]', 'velocity [m/s]', 'crush [m]']
+"""
+
+import numpy as np
+
+from .kinematics import Kinematics
+from .models import CrashModel, CrashResponse, TwoMass
+from .units import G0
+
+__all__ = ["plot_kinematics", "plot_energy", "plot_energy_breakdown", "plot_pole_zero",
+           "plot_bode", "transfer_function", "curves"]
+
+_SIGNALS = {"acceleration": ("acceleration [g]", 1.0 / G0),
+            "velocity": ("velocity [m/s]", 1.0),
+            "crush": ("crush [m]", 1.0)}
+_TEST_STYLE = {"color": "black", "lw": 2.0}
+_MODEL_COLORS = {"spring-mass": "tab:gray", "kelvin": "tab:blue", "maxwell": "tab:green",
+                 "hybrid1": "tab:red", "hybrid2": "tab:orange", "two-mass": "tab:purple"}
+
+
+# ---------------------------------------------------------------------------
+# what is being plotted
+
+def _expand(items):
+    """Flatten Comparisons into their fits."""
+    out = []
+    for item in items:
+        if item is None:
+            continue
+        if hasattr(item, "results") and hasattr(item, "best"):
+            out.extend(item.results)
+        elif isinstance(item, (list, tuple)):
+            out.extend(_expand(item))
+        else:
+            out.append(item)
+    return out
+
+
+def _kinematics(item):
+    """(Kinematics, default label, model or None) of a test, response, fit or pulse."""
+    if isinstance(item, CrashResponse):
+        return item, item.model.name, item.model
+    if isinstance(item, Kinematics):
+        model = getattr(item, "model", None)        # other model responses (two-phase, ...)
+        return item, (model.name if model is not None else item.sysname), model
+    if hasattr(item, "response") and hasattr(item, "model"):      # FitResult
+        return item.response, item.model.name, item.model
+    if hasattr(item, "integrate"):                                  # Pulse
+        kin = item.integrate()
+        return kin, item.channel.label, None
+    raise TypeError(f"cannot plot a {type(item).__name__}: expected Kinematics, a Pulse, "
+                    "a CrashResponse, a FitResult or a Comparison")
+
+
+def curves(test, *models):
+    """The kinematics to draw: ``[(kinematics, label, model or None), ...]``, test first.
+
+    Parameters
+    ----------
+    test : Kinematics, Pulse or None
+        The measured test (None: models only).
+    *models : CrashResponse, FitResult or Comparison
+        Model responses.
+
+    Returns
+    -------
+    list of tuple
+
+    Examples
+    --------
+    >>> import crashctl as cc
+    >>> r = cc.Kelvin(k=4e5, c=2e4, m=1000.0).crash(10.0)
+    >>> [label for _, label, _ in curves(None, r)]
+    ['kelvin']
+    """
+    out = []
+    if test is not None:
+        kin, _, _ = _kinematics(test)
+        out.append((kin, "test", None))
+    for item in _expand(models):
+        out.append(_kinematics(item))
+    return out
+
+
+def _model_style(name, index):
+    style = {"lw": 1.4}
+    base = name[:-len("+unloading")] if name.endswith("+unloading") else name
+    style["color"] = _MODEL_COLORS.get(base, f"C{index % 10}")
+    if base == "hybrid2":
+        style["ls"] = "--"      # drawn over hybrid 1: equivalent models coincide
+    if base != name:
+        style["ls"] = "-."      # a loading law with elastic unloading
+        style["lw"] = 1.1
+    return style
+
+
+def _labels(labels, n, defaults):
+    if labels is None:
+        return list(defaults)
+    labels = list(labels)
+    if len(labels) != n:
+        raise ValueError(f"labels must give one label per curve ({n}), got {len(labels)}")
+    return labels
+
+
+def _axes(axes, n, figsize):
+    import matplotlib.pyplot as plt
+
+    if axes is None:
+        fig, axes = plt.subplots(n, 1, sharex=True, squeeze=False, figsize=figsize)
+        return fig, axes[:, 0]
+    axes = np.atleast_1d(np.asarray(axes, dtype=object)).ravel()
+    if axes.size != n:
+        raise ValueError(f"axes must hold {n} Axes, got {axes.size}")
+    return axes[0].figure, axes
+
+
+# ---------------------------------------------------------------------------
+# kinematics (Figs. 8-10) and energies (Fig. 11)
+
+def plot_kinematics(test, *models, signals=("acceleration", "velocity", "crush"), axes=None,
+                    labels=None, events=True, title=None):
+    """Test against models: acceleration [g], velocity [m/s], crush [m] over time [ms].
+
+    The seed paper's Figs. 8–10 in one column of axes.
+
+    Parameters
+    ----------
+    test : Kinematics, Pulse or None
+        The measured test, drawn in black (None: models only).
+    *models : CrashResponse, FitResult or Comparison
+        Model responses, drawn in one colour per model type (hybrid 2
+        dashed, so that it shows over an equivalent hybrid 1).
+    signals : sequence of str, optional
+        Which of ``"acceleration"``, ``"velocity"``, ``"crush"`` to plot, top to bottom.
+    axes : sequence of matplotlib Axes, optional
+        One per signal; new ones by default.
+    labels : sequence of str, optional
+        Legend labels, test first.
+    events : bool, default True
+        Mark each curve's maximum crush (C, t_m) on the crush axes.
+    title : str, optional
+        Title of the top axes.
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+    axes : ndarray of Axes
+
+    Examples
+    --------
+    >>> import crashctl as cc
+    >>> test = cc.datasets.nhtsa_10146().integrate()
+    >>> fit = cc.fit("kelvin", test)
+    >>> fig, axes = plot_kinematics(test, fit, signals=("crush",))
+    >>> len(axes), len(axes[0].lines) >= 2
+    (1, True)
+    """
+    signals = tuple(signals)
+    bad = [s for s in signals if s not in _SIGNALS]
+    if bad or not signals:
+        raise ValueError(f"signals must be a non-empty selection of {tuple(_SIGNALS)}, got {signals!r}")
+    items = curves(test, *models)
+    if not items:
+        raise ValueError("nothing to plot: give a test and/or model responses")
+    names = _labels(labels, len(items), [label for _, label, _ in items])
+    fig, axes = _axes(axes, len(signals), (7.0, 2.3 * len(signals) + 0.7))
+    for i, ((kin, _, model), label) in enumerate(zip(items, names)):
+        style = _TEST_STYLE if model is None and i == 0 and test is not None else \
+            _model_style(model.name if model is not None else label, i)
+        for ax, signal in zip(axes, signals):
+            _, factor = _SIGNALS[signal]
+            ax.plot(kin.time * 1e3, getattr(kin, signal) * factor, label=label, **style)
+            if events and signal == "crush" and np.isfinite(kin.max_crush):
+                ax.plot(kin.time_of_max_crush * 1e3, kin.max_crush, "o", ms=4,
+                        color=style["color"])
+    for ax, signal in zip(axes, signals):
+        ax.set_ylabel(_SIGNALS[signal][0])
+        ax.axhline(0.0, color="0.8", lw=0.6, zorder=0)
+        ax.grid(True, alpha=0.3)
+    axes[-1].set_xlabel("time [ms]")
+    axes[0].legend(loc="best", fontsize="small")
+    if title:
+        axes[0].set_title(title)
+    return fig, axes
+
+
+def plot_energy_breakdown(response, ax=None, *, title=None):
+    """Where a model's impact energy ½ M v0² is at every instant, stacked [kJ].
+
+    Kinetic energy of the mass(es), energy stored in each spring and energy
+    dissipated so far in each damper; the stack adds up to ½ M v0² (the
+    dashed line) at every time.
+
+    Parameters
+    ----------
+    response : CrashResponse or FitResult
+        A model's crash response.
+    ax : matplotlib Axes, optional
+    title : str, optional
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+    ax : Axes
+
+    Examples
+    --------
+    >>> import crashctl as cc
+    >>> r = cc.Hybrid1(k1=1.3e4, k2=5.8e5, c=1.8e4, m=873.0).crash(cc.kmh(35))
+    >>> fig, ax = plot_energy_breakdown(r)
+    >>> [t.get_text() for t in ax.get_legend().get_texts()]
+    ['kinetic', 'spring k1', 'spring k2', 'damper c', '½ M v0²']
+    """
+    import matplotlib.pyplot as plt
+
+    kin, _, model = _kinematics(response)
+    if isinstance(kin, CrashResponse):
+        parts = {"kinetic": kin.kinetic_energy}
+        parts.update({f"spring {k}": v for k, v in kin.spring_energy.items()})
+        parts.update({f"damper {k}": v for k, v in kin.damper_energy.items()})
+    elif model is not None and all(hasattr(kin, a) for a in
+                                   ("kinetic_energy", "stored_energy", "dissipated_energy")):
+        # a model response without per-element bookkeeping (e.g. two-phase models)
+        parts = {"kinetic": kin.kinetic_energy, "stored": kin.stored_energy,
+                 "dissipated": kin.dissipated_energy}
+    else:
+        raise TypeError("the energy breakdown needs a model response (CrashResponse or FitResult)")
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(7.0, 3.2))
+    else:
+        fig = ax.figure
+    t = kin.time * 1e3
+    ax.stackplot(t, *(v / 1e3 for v in parts.values()), labels=list(parts), alpha=0.75)
+    ax.axhline(kin.initial_energy / 1e3, color="black", ls="--", lw=1.0, label="½ M v0²")
+    ax.set_xlabel("time [ms]")
+    ax.set_ylabel("energy [kJ]")
+    ax.set_xlim(t[0], t[-1])
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="lower right", fontsize="small")
+    ax.set_title(title if title is not None else
+                 f"energy of the {model.name} model: kinetic + stored + dissipated = ½ M v0²",
+                 fontsize="medium")
+    return fig, ax
+
+
+def plot_energy(test, *models, breakdown=True, axes=None, labels=None):
+    """Crush energy like the paper's Fig. 11, and one model's energy bookkeeping.
+
+    The top axes show, for the test and each model, the energy absorbed so
+    far ½ M (v0² − v(t)²) (solid) and the kinetic energy ½ M v(t)² (dotted),
+    in kJ. The bottom axes (`breakdown`) stack one model's kinetic, stored
+    (per spring) and dissipated (per damper) energy (`plot_energy_breakdown`).
+
+    Parameters
+    ----------
+    test : Kinematics, Pulse or None
+        The measured test; it needs a mass.
+    *models : CrashResponse, FitResult or Comparison
+    breakdown : bool, int, str, CrashResponse or FitResult, default True
+        Which model's breakdown to draw: True the first model, an index or a
+        model name among `models`, or another response; False for none.
+    axes : sequence of Axes, optional
+        Two (one without a breakdown).
+    labels : sequence of str, optional
+        Legend labels, test first.
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+    axes : ndarray of Axes
+
+    Examples
+    --------
+    >>> import crashctl as cc
+    >>> r = cc.Kelvin(k=4e5, c=2e4, m=1000.0).crash(10.0)
+    >>> fig, axes = plot_energy(None, r)
+    >>> len(axes)
+    2
+    """
+    items = curves(test, *models)
+    if not items:
+        raise ValueError("nothing to plot: give a test and/or model responses")
+    model_items = [(kin, label) for kin, label, model in items if model is not None]
+    chosen = None
+    if breakdown is not False and breakdown is not None:
+        if breakdown is True:
+            chosen = model_items[0][0] if model_items else None
+        elif isinstance(breakdown, (int, np.integer)) and not isinstance(breakdown, bool):
+            chosen = model_items[int(breakdown)][0]
+        elif isinstance(breakdown, str):
+            hits = [kin for kin, label in model_items if label == breakdown]
+            if not hits:
+                raise ValueError(f"no model {breakdown!r} to break down; have "
+                                 f"{', '.join(label for _, label in model_items) or 'none'}")
+            chosen = hits[0]
+        else:
+            chosen = _kinematics(breakdown)[0]
+    n = 2 if chosen is not None else 1
+    fig, axes = _axes(axes, n, (7.0, 3.0 * n + 0.6))
+    names = _labels(labels, len(items), [label for _, label, _ in items])
+    ax = axes[0]
+    for i, ((kin, _, model), label) in enumerate(zip(items, names)):
+        if kin.mass is None:
+            raise ValueError(f"{label}: the kinematics have no mass, so no energies")
+        style = _TEST_STYLE if model is None and i == 0 and test is not None else \
+            _model_style(model.name if model is not None else label, i)
+        t = kin.time * 1e3
+        ax.plot(t, kin.absorbed_energy / 1e3, label=f"{label} absorbed", **style)
+        dotted = dict(style, ls=":")
+        ax.plot(t, kin.kinetic_energy / 1e3, label=f"{label} kinetic", **dotted)
+    ax.set_ylabel("energy [kJ]")
+    if n == 1:
+        ax.set_xlabel("time [ms]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize="x-small", ncol=2)
+    ax.set_title("crush energy: absorbed ½M(v0² − v²) and kinetic ½Mv²", fontsize="medium")
+    if chosen is not None:
+        plot_energy_breakdown(chosen, axes[1])
+    return fig, axes
+
+
+# ---------------------------------------------------------------------------
+# python-control views
+
+def _model(item):
+    if isinstance(item, CrashModel):
+        return item
+    model = getattr(item, "model", None)
+    if isinstance(model, CrashModel):
+        return model
+    if hasattr(item, "loading") or hasattr(model, "loading"):
+        raise TypeError(f"{getattr(model, 'name', None) or item.name} is not a linear time-invariant "
+                        "system (it switches to unloading); plot its loading law, model.loading")
+    raise TypeError(f"expected a crash model, a CrashResponse or a FitResult, got {type(item).__name__}")
+
+
+def transfer_function(model):
+    """The SISO force-to-crush transfer function plotted for a model [m/N].
+
+    ``model.tf()`` for the single-mass models; for `TwoMass` (whose ``tf()``
+    is 2×2) the channel from the force on m2 to the crush of m2, the
+    passenger compartment where the accelerometer sits.
+
+    Examples
+    --------
+    >>> import crashctl as cc
+    >>> tm = cc.TwoMass(m1=450, m2=900, k1=1.099e6, k2=6.93e5, c1=1.33e4, c2=9.8e3)
+    >>> G = transfer_function(tm)
+    >>> G.ninputs, G.noutputs, G.output_labels
+    (1, 1, ['x2'])
+    """
+    model = _model(model)
+    G = model.tf()
+    if isinstance(model, TwoMass):
+        G = G[1, 1]
+    return G
+
+
+def _is_lti(item):
+    return isinstance(getattr(item, "model", item), CrashModel)
+
+
+def _systems(models, labels):
+    given = _expand(models)
+    # fits of models that are not linear systems (a loading law with unloading) are skipped
+    # when they come inside a Comparison; given on their own they are an error
+    flat = []
+    for m in models:
+        if hasattr(m, "results") and hasattr(m, "best"):
+            flat.extend(r for r in m.results if _is_lti(r))
+        else:
+            flat.extend(_expand([m]))
+    items = [_model(m) for m in flat]
+    if not items:
+        raise ValueError("give at least one model" if not given else
+                         "none of the models is a linear time-invariant system")
+    systems = [transfer_function(m) for m in items]
+    defaults = [m.name + (" (F2 → x2)" if isinstance(m, TwoMass) else "") for m in items]
+    return items, systems, _labels(labels, len(items), defaults)
+
+
+def plot_pole_zero(*models, ax=None, labels=None, title="Pole-zero map: force → crush"):
+    """Pole-zero map of models' force-to-crush transfer functions (`control.pole_zero_plot`).
+
+    Parameters
+    ----------
+    *models : CrashModel, CrashResponse, FitResult or Comparison
+    ax : matplotlib Axes, optional
+    labels : sequence of str, optional
+        One per model; default the model names.
+    title : str, optional
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+    ax : Axes
+
+    Examples
+    --------
+    >>> import crashctl as cc
+    >>> h1 = cc.Hybrid1.from_coefficients(-32.75, 684.60, -500.00, m=873.0)
+    >>> fig, ax = plot_pole_zero(h1, h1.equivalent())
+    >>> [t.get_text() for t in ax.get_legend().get_texts()]
+    ['hybrid1', 'hybrid2']
+    """
+    import control as ct
+    import matplotlib.pyplot as plt
+
+    from matplotlib.lines import Line2D
+
+    items, systems, names = _systems(models, labels)
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    handles = []
+    for i, (model, G, name) in enumerate(zip(items, systems, names)):
+        color = _model_style(model.name, i)["color"]
+        # hybrid 2 drawn larger, so that it rings an equivalent hybrid 1's markers
+        size = 13 if model.name == "hybrid2" else 7
+        ct.pole_zero_plot(G, ax=ax, color=color, marker_size=size, title=title)
+        handles.append(Line2D([], [], color=color, marker="x", ms=7, ls="", label=name))
+    ax.legend(handles=handles, loc="best", fontsize="small", title="× poles, ○ zeros",
+              title_fontsize="small")
+    ax.set_xlabel("real part [1/s]")
+    ax.set_ylabel("imaginary part [rad/s]")
+    ax.axvline(0.0, color="0.7", lw=0.6, zorder=0)
+    return ax.figure, ax
+
+
+def plot_bode(*models, axes=None, labels=None, omega_limits=None, omega_num=None,
+              title="Bode plot: force → crush"):
+    """Bode plot of models' force-to-crush transfer functions (`control.bode_plot`).
+
+    Magnitude in m/N (the static value is the structure's compliance), phase
+    in degrees, frequency in rad/s.
+
+    Parameters
+    ----------
+    *models : CrashModel, CrashResponse, FitResult or Comparison
+    axes : array of 2 Axes, optional
+        Magnitude and phase axes.
+    labels : sequence of str, optional
+    omega_limits : (float, float), optional
+        Frequency range [rad/s]; default two decades beyond the poles.
+    omega_num : int, optional
+        Number of frequencies.
+    title : str, optional
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+    axes : ndarray of Axes, shape (2,)
+
+    Examples
+    --------
+    >>> import crashctl as cc
+    >>> fig, axes = plot_bode(cc.Kelvin(k=4e5, c=2e4, m=1000.0))
+    >>> axes.shape
+    (2,)
+    """
+    import control as ct
+    import matplotlib.pyplot as plt
+
+    items, systems, names = _systems(models, labels)
+    if omega_limits is None:
+        p = np.abs(np.concatenate([m.poles() for m in items]))
+        p = p[p > 1e-9 * p.max()]
+        omega_limits = (10 ** np.floor(np.log10(p.min() / 10)), 10 ** np.ceil(np.log10(p.max() * 10)))
+    if axes is None:
+        fig, axes = plt.subplots(2, 1, sharex=True, squeeze=False, figsize=(6.4, 5.6))
+    else:
+        axes = np.asarray(axes, dtype=object).reshape(2, 1)
+    for i, (model, G, name) in enumerate(zip(items, systems, names)):
+        style = _model_style(model.name, i)
+        cp = ct.bode_plot(G, ax=axes, label=name, omega_limits=omega_limits,
+                          omega_num=omega_num, title=title, **style)
+    axes = np.asarray(cp.axes).ravel()
+    for ax in axes:
+        if ax.get_legend() is not None:
+            ax.get_legend().remove()
+    axes[0].legend(loc="best", fontsize="small")
+    axes[0].set_ylabel("magnitude [m/N]")
+    axes[1].set_ylabel("phase [deg]")
+    axes[1].set_xlabel("frequency [rad/s]")
+    return cp.figure, axes

@@ -1,0 +1,440 @@
+"""The ``crashctl`` command, end to end: through ``crashctl.cli.main`` and once as a process."""
+
+import io
+import json
+import math
+import os
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import crashctl as cc
+from crashctl import cli, plotting, report
+from crashctl.cli import PAPER, main
+
+
+def run(*argv):
+    """Run the command in-process; returns (status, stdout, stderr)."""
+    out, err = io.StringIO(), io.StringIO()
+    status = main([str(a) for a in argv], stdout=out, stderr=err)
+    return status, out.getvalue(), err.getvalue()
+
+
+def assert_one_line_error(status, out, err, *fragments):
+    assert status == 2
+    assert out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("crashctl: error: ")
+    assert "Traceback" not in err
+    for f in fragments:
+        assert f in lines[0]
+
+
+def close(a, b, rel=1e-9):
+    if a is None or b is None:
+        return a is None and b is None
+    return math.isclose(a, b, rel_tol=rel, abs_tol=1e-12)
+
+
+@pytest.fixture(scope="module")
+def builtin_comparison():
+    return cc.compare(cc.datasets.nhtsa_10146(), models=report.DEFAULT_MODELS)
+
+
+@pytest.fixture(scope="module")
+def built_report(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("report") / "crashctl-report"
+    status, out, err = run("report", "--out", folder)
+    return folder, status, out, err
+
+
+# ---------------------------------------------------------------------------
+# report
+
+def test_report_writes_the_folder(built_report):
+    folder, status, out, err = built_report
+    assert status == 0
+    assert Path(out.strip()) == folder.resolve()
+    assert sorted(p.name for p in folder.iterdir()) == sorted(
+        ["summary.md", "results.json", *report.FIGURES])
+    for name in report.FIGURES:
+        assert (folder / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # progress on stderr, one prefixed line per step
+    lines = err.strip().splitlines()
+    assert all(line.startswith("crashctl: ") for line in lines)
+    assert any("fitted 6 models" in line for line in lines)
+    assert not any("error" in line for line in lines)
+    # nothing left beside it
+    assert sorted(p.name for p in folder.parent.iterdir()) == ["crashctl-report"]
+
+
+def test_report_results_agree_with_compare(built_report, builtin_comparison):
+    folder = built_report[0]
+    data = json.loads((folder / "results.json").read_text())
+    assert {"crashctl_version", "command", "test", "options", "ranking", "best", "models",
+            "figures"} <= set(data)
+    assert data["crashctl_version"] == cc.__version__
+    assert data["command"] == f"crashctl report --out {folder}"
+    assert data["ranking"] == [r.model.name for r in builtin_comparison]
+    assert data["best"] == builtin_comparison.best.model.name
+    assert list(data["models"]) == data["ranking"]
+    assert data["figures"] == list(report.FIGURES)
+    test = builtin_comparison.best.test
+    for key, value in test.metrics.as_dict().items():
+        assert close(data["test"]["metrics"][key], value), key
+    assert data["test"]["channel"]["code"] == "093"
+    assert data["test"]["channel"]["filter_class"] == 60.0
+    assert data["test"]["v0_kmh"] == pytest.approx(57.09)
+    for rank, r in enumerate(builtin_comparison, 1):
+        entry = data["models"][r.model.name]
+        assert entry["rank"] == rank
+        assert entry["model"] == r.model.name
+        for k, v in r.parameters.items():
+            assert close(entry["parameters"][k], v), (r.model.name, k)
+        for k, v in r.standard_errors.items():
+            assert close(entry["standard_errors"][k], v, rel=1e-6), (r.model.name, k)
+        for k, v in r.statistics.as_dict().items():
+            assert close(entry["statistics"][k], v), (r.model.name, k)
+        for k, row in r.metrics.items():
+            assert close(entry["metrics"]["test"][k], row["test"])
+            assert close(entry["metrics"]["model"][k], row["model"])
+        if r.coefficients is None:
+            assert entry["coefficients"] is None
+        else:
+            np.testing.assert_allclose(entry["coefficients"], r.coefficients, rtol=1e-9)
+        np.testing.assert_allclose(np.array(entry["poles"]) @ [1, 1j], r.model.poles(), rtol=1e-9)
+        assert entry["pole_case"] == r.model.pole_case
+    h1 = data["models"]["hybrid1"]["equivalent_hybrids"]
+    h2 = data["models"]["hybrid2"]["equivalent_hybrids"]
+    for name in ("hybrid1", "hybrid2"):
+        for k in ("k1", "k2", "c"):
+            assert h1[name][k] == pytest.approx(h2[name][k], rel=1e-4)
+
+
+def test_report_summary_holds_the_tables(built_report, builtin_comparison):
+    text = (built_report[0] / "summary.md").read_text()
+    assert text.startswith("# Crash-model report: 10146-093")
+    for heading in ("## Test", "## Ranking", "## Models", "## Figures"):
+        assert heading in text
+    best = builtin_comparison.best
+    assert f"| 1 | {best.model.name} | {best.statistics.rmse * 1e3:.2f} |" in text
+    assert report.DEFAULT_MODELS == ("spring-mass", "kelvin", "maxwell", "hybrid1", "hybrid2",
+                                     "two-mass")
+    for r in builtin_comparison:
+        assert f"`{r.model!r}`" in text
+    assert f"| maximum dynamic crush C | {best.test.max_crush:.4g} | m |" in text
+    for name in report.FIGURES:
+        assert f"]({name})" in text
+
+
+def test_report_replaces_an_old_report_only_when_complete(tmp_path, monkeypatch):
+    folder = tmp_path / "r"
+    status, out, err = run("report", "--out", folder, "--no-figures", "-q", "--models", "kelvin")
+    assert status == 0 and err == ""
+    (folder / "stale.txt").write_text("from an old report")
+
+    def broken(*args, **kwargs):
+        raise ValueError("the Bode plot broke")
+
+    # a failure midway leaves the old report as it was and nothing half-written
+    monkeypatch.setattr(plotting, "plot_bode", broken)
+    status, out, err = run("report", "--out", folder, "-q", "--models", "kelvin,hybrid1")
+    assert_one_line_error(status, out, err, "the Bode plot broke")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r"]
+    assert (folder / "stale.txt").exists()
+    assert json.loads((folder / "results.json").read_text())["ranking"] == ["kelvin"]
+    monkeypatch.undo()
+    # a successful run replaces the whole folder
+    status, out, err = run("report", "--out", folder, "-q", "--models", "kelvin,hybrid1")
+    assert status == 0
+    assert not (folder / "stale.txt").exists()
+    assert set(json.loads((folder / "results.json").read_text())["ranking"]) == {"kelvin", "hybrid1"}
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r"]
+
+
+def test_report_failing_figure_leaves_no_folder(tmp_path, monkeypatch):
+    def broken(*args, **kwargs):
+        raise OSError(28, "No space left on device", "energy.png")
+
+    monkeypatch.setattr(plotting, "plot_energy", broken)
+    status, out, err = run("report", "--out", tmp_path / "new" / "report", "--models", "kelvin")
+    assert status == 2 and out == ""
+    lines = err.strip().splitlines()
+    assert lines[-1] == "crashctl: error: energy.png: No space left on device"
+    assert sum("error" in line for line in lines) == 1 and "Traceback" not in err
+    assert list((tmp_path / "new").iterdir()) == []
+
+
+def test_report_refuses_to_replace_other_folders(tmp_path):
+    (tmp_path / "mine.txt").write_text("precious")
+    status, out, err = run("report", "--out", tmp_path, "-q")
+    assert_one_line_error(status, out, err, "is not a crashctl report")
+    assert (tmp_path / "mine.txt").read_text() == "precious"
+    target = tmp_path / "file"
+    target.write_text("x")
+    assert_one_line_error(*run("report", "--out", target), "is not a folder")
+
+
+def test_report_of_several_tests(tmp_path):
+    mme = cc.write_mme(cc.datasets.nhtsa_10146(prepared=False), tmp_path / "T1.zip")
+    status, out, err = run("report", "builtin", mme, "--out", tmp_path / "all", "--no-figures",
+                           "-q", "--models", "kelvin,hybrid1")
+    assert status == 0
+    folder = tmp_path / "all"
+    index = json.loads((folder / "results.json").read_text())
+    names = [t["name"] for t in index["tests"]]
+    assert len(names) == 2 and len(set(names)) == 2
+    for t in index["tests"]:
+        sub = json.loads((folder / t["folder"] / "results.json").read_text())
+        assert sub["ranking"] == t["ranking"]
+    assert "| test | source |" in (folder / "summary.md").read_text()
+
+
+# ---------------------------------------------------------------------------
+# reading tests of every format through the command
+
+def test_formats_are_told_apart(tmp_path):
+    raw = cc.datasets.nhtsa_10146(prepared=False)
+    cc.write_mme(raw, tmp_path / "T1", test_number="T1")
+    cc.write_mme(raw, tmp_path / "T2.zip", test_number="T2")
+    rows = "\n".join(f"{t:.4f},{a:.6f}" for t, a in zip(raw.time, raw.acceleration_g))
+    (tmp_path / "pulse.csv").write_text("time,acceleration\n" + rows)
+    flipped = "\n".join(f"{t:.4f}\t{-a:.6f}" for t, a in zip(raw.time, raw.acceleration_g))
+    (tmp_path / "rear.tsv").write_text("time\tacceleration\n" + flipped)
+    with zipfile.ZipFile(tmp_path / "nhtsa.zip", "w") as zf:
+        for f in cc.datasets.path().iterdir():
+            if f.name.startswith("v10146"):
+                zf.write(f, f"v10146/{f.name}")
+    expected = cc.datasets.nhtsa_10146().metrics.max_crush
+    cases = [tmp_path / "T1", tmp_path / "T1" / "T1.mme", tmp_path / "T1" / "Channel" / "T1.001",
+             tmp_path / "T2.zip", tmp_path / "nhtsa.zip", cc.datasets.path(),
+             cc.datasets.path() / "v10146.EV5", cc.datasets.path() / "v10146.093"]
+    for path in cases:
+        pulse, source = cli.read_test(path)
+        assert source == str(path)
+        assert pulse.prepare().metrics.max_crush == pytest.approx(expected, rel=1e-6), path
+    for name in ("pulse.csv", "rear.tsv"):
+        status, out, err = run("fit", tmp_path / name, "--model", "kelvin", "--json",
+                               "--v0", "57.09kmh", "--mass", "1719")
+        assert status == 0, err
+        data = json.loads(out)
+        assert data["metrics"]["test"]["max_crush"] == pytest.approx(expected, rel=1e-4), name
+        assert ("sign flipped" in data["test"]["history"]) == (name == "rear.tsv")
+        assert err == ""
+
+
+def test_fit_of_a_channel_already_filtered_is_not_filtered_again(tmp_path):
+    mme = cc.write_mme(cc.datasets.nhtsa_10146(), tmp_path / "F.zip")   # CFC 60 already
+    status, out, err = run("fit", mme, "--model", "kelvin", "--verbose")
+    assert status == 0
+    assert "crashctl: already filtered at CFC 60; not filtered again" in err.splitlines()
+
+
+# ---------------------------------------------------------------------------
+# fit
+
+def test_fit_json(builtin_comparison):
+    status, out, err = run("fit", "builtin", "--model", "hybrid1", "--json")
+    assert status == 0 and err == ""
+    data = json.loads(out)          # exactly one JSON object
+    assert {"model", "parameters", "coefficients", "statistics", "metrics"} <= set(data)
+    assert data["model"] == "hybrid1"
+    assert set(data["statistics"]) == {"sse", "rsquare", "adjrsquare", "rmse", "n"}
+    keys = {"max_crush", "time_of_max_crush", "rebound_velocity", "restitution", "peak_deceleration"}
+    assert set(data["metrics"]["test"]) == keys and set(data["metrics"]["model"]) == keys
+    r = builtin_comparison["hybrid1"]
+    for k, v in r.parameters.items():
+        assert close(data["parameters"][k], v)
+    np.testing.assert_allclose(data["coefficients"], r.coefficients, rtol=1e-9)
+    assert close(data["statistics"]["rmse"], r.statistics.rmse)
+    assert data["statistics"]["n"] == r.statistics.n
+    assert close(data["metrics"]["model"]["peak_deceleration"], r.metrics["peak_deceleration"]["model"])
+    # a model without coefficients
+    status, out, err = run("fit", "--model", "kelvin", "--json")
+    assert json.loads(out)["coefficients"] is None
+
+
+def test_fit_text_and_options():
+    status, out, err = run("fit", "--model", "maxwell", "--window", "0,120ms", "--objective",
+                           "kinematics", "--v0", "57.09kmh", "--mass", "1.719t", "-v")
+    assert status == 0
+    assert "Maxwell fitted on 0.0000–0.1200 s" in out
+    assert "parameters:" in out and "RMSE" in out and "peak deceleration" in out
+    assert err.startswith("crashctl: read built-in NHTSA test 10146")
+
+
+# ---------------------------------------------------------------------------
+# simulate, convert
+
+def test_simulate_text_json_plot_and_csv(tmp_path):
+    h1 = cc.Hybrid1.from_coefficients(-32.75, 684.60, -500.00, m=873.0)
+    r = h1.crash(cc.kmh(35))
+    status, out, err = run("simulate", "hybrid1", "--t", "-32.75", "--u", "684.60", "--v", "-500",
+                           "--m", "873", "--v0", "35kmh", "--plot", tmp_path / "h.png",
+                           "--csv", tmp_path / "h.csv")
+    assert status == 0
+    assert f"{r.max_crush:12.5g}" in out and f"{r.time_of_max_crush * 1e3:12.5g}" in out
+    assert h1.pole_case in out
+    assert (tmp_path / "h.png").read_bytes()[:4] == b"\x89PNG"
+    table = np.loadtxt(tmp_path / "h.csv", delimiter=",", skiprows=1)
+    np.testing.assert_allclose(table[:, 1], r.crush, rtol=1e-8, atol=1e-12)
+    status, out, err = run("simulate", "kelvin", "--k", "400kN/m", "--c", "20kNs/m", "--m", "1000",
+                           "--v0", "10", "--json")
+    data = json.loads(out)
+    expected = cc.Kelvin(k=4e5, c=2e4, m=1000.0).crash(10.0)
+    assert data["parameters"] == {"k": 4e5, "c": 2e4, "m": 1000.0}
+    assert close(data["metrics"]["max_crush"], expected.max_crush)
+    assert close(data["metrics"]["restitution"], expected.restitution)
+    assert data["pole_case"] == cc.Kelvin(k=4e5, c=2e4, m=1000.0).pole_case
+    status, out, err = run("simulate", "two-mass", "--m1", 450, "--m2", 900, "--k1", 1099000,
+                           "--k2", 693000, "--c1", 13300, "--c2", 9800, "--v0", "50kmh", "--json",
+                           "--duration", "200ms", "--samples", 401)
+    data = json.loads(out)
+    assert data["time"] == {"start": 0.0, "stop": 0.2, "samples": 401}
+    assert data["front_mass_metrics"]["max_crush"] < data["metrics"]["max_crush"]
+
+
+def test_convert_round_trip():
+    k1, k2, c, m = 13328.0, 584330.0, 17842.0, 873.0
+    status, out, err = run("convert", "hybrid1", "--k1", k1, "--k2", k2, "--c", c, "--m", m, "--json")
+    assert status == 0
+    to = json.loads(out)["to"]
+    assert to["model"] == "hybrid2"
+    p = to["parameters"]
+    # (7)-(9) give back the hybrid 1
+    assert p["k1"] * p["k2"] / (p["k1"] + p["k2"]) == pytest.approx(k1, rel=1e-12)
+    assert p["k2"] ** 2 / (p["k1"] + p["k2"]) == pytest.approx(k2, rel=1e-12)
+    assert p["k2"] ** 2 / (p["k1"] + p["k2"]) ** 2 * p["c"] == pytest.approx(c, rel=1e-12)
+    status, out, err = run("convert", "hybrid2", "--k1", repr(p["k1"]), "--k2", repr(p["k2"]),
+                           "--c", repr(p["c"]), "--m", m, "--json")
+    back = json.loads(out)["to"]
+    assert back["model"] == "hybrid1"
+    for key, value in (("k1", k1), ("k2", k2), ("c", c), ("m", m)):
+        assert back["parameters"][key] == pytest.approx(value, rel=1e-12)
+    status, out, err = run("convert", "hybrid1", "--t", "-32.75", "--u", "684.6", "--v", "-500",
+                           "--m", "873")
+    assert status == 0
+    assert "Hybrid2(k1=13632.3, k2=597656, c=18665.3, m=873)" in out
+
+
+# ---------------------------------------------------------------------------
+# paper
+
+def test_paper_prints_computed_values_beside_the_paper():
+    status, out, err = run("paper")
+    assert status == 0
+    t, u, v = PAPER["table2"].values()
+    h1 = cc.Hybrid1.from_coefficients(t, u, v, m=PAPER["mass"])
+    h2 = h1.equivalent()
+    r = h1.crash(cc.kmh(35))
+    tm = cc.TwoMass(m1=450, m2=900, k1=1.099e6, k2=6.93e5, c1=1.33e4, c2=9.8e3)
+    computed = [h1.k1, h1.k2, h1.c, h2.k1, h2.k2, h2.c, 100 * r.max_crush,
+                1e3 * r.time_of_max_crush, h1.beta, h1.epsilon, h1.omega, *tm.coefficients[:3]]
+    for value in computed:
+        assert f"{value:.6g}" in out, value
+    assert "1880511" in out                           # w, with all its digits
+    for line, paper in (("hybrid1 k2 [N/m]", "584330"), ("hybrid2 c [N·s/m]", "18665"),
+                        ("hybrid1 C [cm]", "52"), ("hybrid1 t_m [ms]", "104")):
+        row = next(x for x in out.splitlines() if x.strip().startswith(line))
+        assert row.split()[-3] == paper if "%" in row else paper in row
+    assert "misprint" in out and "dimensionally inconsistent" in out
+
+
+def test_paper_json_and_figures(tmp_path):
+    status, out, err = run("paper", "--json", "--out", tmp_path / "figs")
+    assert status == 0
+    data = json.loads(out)
+    rows = {(s["title"].split(":")[0], r["quantity"]): r for s in data["sections"] for r in s["rows"]}
+    c = rows[("Table 4", "hybrid1 C")]
+    assert c["paper"] == 52.0 and c["crashctl"] == pytest.approx(51.618, abs=1e-3)
+    assert rows[("Section 5.1", "u·t < v < 0")]["crashctl"] is True
+    assert rows[("Table 3", "hybrid2 k1")]["crashctl"] == pytest.approx(13632.3, abs=0.1)
+    written = sorted(p.name for p in (tmp_path / "figs").iterdir())
+    assert written == ["paper_bode.png", "paper_energy.png", "paper_kinematics.png",
+                       "paper_pole_zero.png", "paper_two_mass.png"]
+    assert err.count("crashctl: wrote") == 5
+
+
+# ---------------------------------------------------------------------------
+# errors: one line, status 2, no traceback
+
+@pytest.mark.parametrize("argv, fragment", [
+    (["report", "no-such-file.csv"], "no-such-file.csv: no such file or folder"),
+    (["fit", "no-such-folder/", "--model", "kelvin"], "no such file or folder"),
+    (["report", "--bogus"], "unrecognized arguments: --bogus"),
+    (["fit", "--model", "hybrid3"], "unknown model 'hybrid3'"),
+    (["fit", "--v0", "fast"], "cannot read 'fast' as a speed"),
+    (["fit", "--v0", "57.09g"], "unknown unit 'g' for a speed"),
+    (["fit", "--mass", "-5"], "a mass must be positive"),
+    (["fit", "--window", "soon"], "a window is 'end'"),
+    (["fit", "--cfc", "6000"], "below 10 x CFC"),
+    (["fit", "--channel", "77"], "77"),
+    (["simulate", "kelvin", "--k", "1e5", "--v0", "10"], "missing --c, --m"),
+    (["simulate", "kelvin", "--k", "1e5", "--c", "1e3", "--m", "1000", "--k2", "5", "--v0", "10"],
+     "--k2 is not a parameter of kelvin"),
+    (["simulate", "hybrid1", "--t", "1", "--u", "2", "--v", "3", "--m", "1", "--v0", "1"],
+     "t < 0 is violated"),
+    (["simulate", "kelvin", "--t", "-1", "--u", "2", "--v", "-1", "--m", "1", "--v0", "1"],
+     "hybrid models only"),
+    (["simulate", "kelvin", "--k", "1e5", "--c", "1e3", "--m", "1000"], "required: --v0"),
+    (["simulate", "kelvin", "--k", "1e5", "--c", "1e3", "--m", "1000", "--v0", "10",
+      "--plot", "missing-folder/x.png"], "does not exist"),
+    (["simulate", "kelvin", "--k", "1e5", "--c", "1e3", "--m", "1000", "--v0", "10",
+      "--plot", "x.nope"], "unknown figure format"),
+    (["convert", "kelvin"], "invalid choice: 'kelvin'"),
+    (["convert", "hybrid1", "--k1", "1"], "missing --k2, --c, --m"),
+    ([], "give a command"),
+])
+def test_errors_are_one_line(tmp_path, monkeypatch, argv, fragment):
+    monkeypatch.chdir(tmp_path)
+    status, out, err = run(*argv)
+    assert_one_line_error(status, out, err, fragment)
+    assert list(tmp_path.iterdir()) == []            # nothing written
+
+
+def test_wrong_formats_are_one_line(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "bad.csv").write_text("time,acceleration\n0.0,1.0\n0.001,oops\n")
+    (tmp_path / "bad.zip").write_text("not a zip")
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "nospeed.csv").write_text("time,acceleration\n0.0,0.0\n0.001,-1.0\n0.002,0.0\n")
+    for argv, fragment in ((["fit", "bad.csv"], "bad.csv, line 3"),
+                           (["fit", "bad.zip"], "not a readable zip"),
+                           (["report", "empty"], "cannot tell the format"),
+                           (["fit", "nospeed.csv", "--cfc", "none"], "give one with --v0")):
+        assert_one_line_error(*run(*argv), fragment)
+
+
+def test_help_and_version():
+    status, out, err = run("--help")
+    assert status == 0 and "report" in out and "57.09kmh" in out
+    for command in ("report", "fit", "simulate", "convert", "paper"):
+        status, out, err = run(command, "--help")
+        assert status == 0 and out.startswith(f"usage: crashctl {command}")
+    assert "m/s without" in run("fit", "--help")[1]
+    status, out, err = run("--version")
+    assert status == 0 and out.strip() == f"crashctl {cc.__version__}"
+
+
+# ---------------------------------------------------------------------------
+# as a process: python -m crashctl
+
+def test_python_m_crashctl_report(tmp_path):
+    env = dict(os.environ, MPLBACKEND="Agg")
+    proc = subprocess.run([sys.executable, "-m", "crashctl", "report", "--out", "rep"],
+                          cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert Path(proc.stdout.strip()) == (tmp_path / "rep").resolve()
+    assert "Traceback" not in proc.stderr
+    data = json.loads((tmp_path / "rep" / "results.json").read_text())
+    assert len(data["ranking"]) == 6
+    assert all((tmp_path / "rep" / f).exists() for f in report.FIGURES)
+    proc = subprocess.run([sys.executable, "-m", "crashctl", "fit", "nothing.ev5"], cwd=tmp_path,
+                          env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2 and proc.stdout == ""
+    assert proc.stderr.strip() == "crashctl: error: nothing.ev5: no such file or folder"
