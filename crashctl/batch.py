@@ -19,9 +19,8 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
-from .fitting import fit
+from .fitting import fit, model_name
 from .kinematics import Kinematics
-from .models import get_model
 
 __all__ = ["fit_many", "BatchResult"]
 
@@ -34,7 +33,7 @@ def _fit_one(item, model, read_options, prepare_options, fit_options):
     from .cli import prepare_test, read_test
 
     name = item if isinstance(item, (str, os.PathLike)) else getattr(item, "source", None)
-    row = {"test": str(name) if name is not None else "", "model": get_model(model).name}
+    row = {"test": str(name) if name is not None else "", "model": model_name(model)}
     try:
         if isinstance(item, (str, os.PathLike)):
             pulse, _ = read_test(item, **read_options)
@@ -165,7 +164,7 @@ def fit_many(tests, model="hybrid1", *, executor=None, progress=None, read_optio
         if not isinstance(it, (str, os.PathLike, Kinematics)) and not hasattr(it, "integrate"):
             raise TypeError(f"fit_many takes paths, Pulse or Kinematics objects, got "
                             f"{type(it).__name__}")
-    get_model(model)  # an unknown model is an error of the request, not of each test
+    model_name(model)  # an unknown model is an error of the request, not of each test
     read_options = dict(read_options or {})
     prepare_options = dict(prepare_options or {})
     if progress is None:
@@ -183,7 +182,7 @@ def fit_many(tests, model="hybrid1", *, executor=None, progress=None, read_optio
             try:
                 rows[i] = fut.result()
             except Exception as exc:  # the worker itself died (e.g. a lost cluster node)
-                rows[i] = {"test": str(items[i]), "model": get_model(model).name,
+                rows[i] = {"test": str(items[i]), "model": model_name(model),
                            "status": "failed", "error": f"{type(exc).__name__}: {exc}"}
             if report:
                 report(done, len(items), rows[i])

@@ -56,6 +56,7 @@ __all__ = ["main", "build_parser", "read_test", "prepare_test", "PAPER"]
 BUILTIN = "builtin"
 _BUILTIN_LABEL = "built-in NHTSA test 10146 (crashctl.datasets.nhtsa_10146)"
 _MODEL_NAMES = ("spring-mass", "kelvin", "maxwell", "hybrid1", "hybrid2", "two-mass")
+_LTI_AND_TWO_PHASE = _MODEL_NAMES + ("kelvin+unloading", "hybrid1+unloading", "hybrid2+unloading")
 _PARAMS = ("k", "k1", "k2", "c", "c1", "c2", "m", "m1", "m2")
 
 
@@ -535,6 +536,48 @@ def _cmd_fit(args, out, err, progress, argv):
     return 0
 
 
+def _cmd_batch(args, out, err, progress, argv):
+    from concurrent.futures import ProcessPoolExecutor
+
+    from .batch import fit_many
+
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers must be at least 1, got {args.workers}")
+    missing = [f for f in args.paths if not os.path.exists(f)]
+    if missing:
+        raise FileNotFoundError(f"no such file or folder: {missing[0]}")
+    _check_output(args.out, "--out")
+    if args.json:
+        _check_output(args.json, "--json")
+    read_options = dict(channel=_channel(args.channel), average=args.average, unit=args.unit,
+                        time_unit=args.time_unit,
+                        time_column=int(args.time_column) if str(args.time_column).isdigit()
+                        else args.time_column)
+    prepare_options = dict(v0=args.v0, mass=args.mass, sign=args.sign, cfc=args.cfc)
+    options = {} if args.model.endswith("+unloading") else dict(window=args.window,
+                                                                objective=args.objective)
+    executor = ProcessPoolExecutor(args.workers) if args.workers else None
+    try:
+        result = fit_many(args.paths, model=args.model, executor=executor,
+                          progress=not args.quiet, read_options=read_options,
+                          prepare_options=prepare_options, **options)
+    finally:
+        if executor is not None:
+            executor.shutdown()
+    if not result.rows:
+        raise ValueError(f"no crash tests found in {', '.join(args.paths)}")
+    path = result.to_csv(args.out)
+    if args.json:
+        result.to_json(args.json)
+    failed = result.failures
+    for row in failed:
+        print(f"crashctl: failed: {row['test']}: {row['error']}", file=err)
+    print(f"fitted {args.model} to {len(result.rows) - len(failed)} of {len(result.rows)} tests"
+          + (f" ({len(failed)} failed, see the 'error' column)" if failed else "") + f"; table: {path}",
+          file=out)
+    return 0
+
+
 def _given(args, names):
     return {n: getattr(args, n) for n in names if getattr(args, n, None) is not None}
 
@@ -915,7 +958,9 @@ _UNITS_HELP = ("Units: speeds take a unit (57.09kmh, 15.86m/s) and are m/s witho
 
 
 def _add_data_options(p, file_nargs):
-    if file_nargs == "*":
+    if file_nargs is None:
+        pass  # the command declares its own positional arguments
+    elif file_nargs == "*":
         p.add_argument("files", nargs="*", metavar="FILE",
                        help="crash test(s): NHTSA EV5 folder/.EV5/channel/TSV (or .zip), ISO-MME "
                             "folder/.mme/.zip, or CSV; 'builtin' or none: NHTSA test 10146 "
@@ -991,8 +1036,10 @@ def build_parser():
                                    "results.json and PNG figures. Progress goes to stderr; "
                                    "the report's path is printed on stdout.")
     f = _add_data_options(p, "*")
-    f.add_argument("--models", type=_models_list, default=_MODEL_NAMES, metavar="LIST",
-                   help="comma-separated models to fit (default: " + ",".join(_MODEL_NAMES) + ")")
+    f.add_argument("--models", type=_models_list, default=_LTI_AND_TWO_PHASE, metavar="LIST",
+                   help="comma-separated models to fit, any of " + ", ".join(_MODEL_NAMES)
+                        + " or a single-mass one with +unloading (default: "
+                        + ",".join(_LTI_AND_TWO_PHASE) + ")")
     p.add_argument("--out", default="crashctl-report", metavar="DIR",
                    help="report folder (default ./crashctl-report); an existing crashctl report "
                         "there is replaced once the new one is complete")
@@ -1006,7 +1053,8 @@ def build_parser():
                                    "goodness of fit and metrics.")
     f = _add_data_options(p, "?")
     f.add_argument("--model", type=_model_name, default="hybrid1", metavar="MODEL",
-                   help="model to fit: " + ", ".join(_MODEL_NAMES) + " (default hybrid1)")
+                   help="model to fit: " + ", ".join(_MODEL_NAMES) + ", or a single-mass one "
+                        "with +unloading for a two-phase model (default hybrid1)")
     f.add_argument("--mass-split", type=float, metavar="RATIO",
                    help="two-mass only: m1/(m1+m2), fitted when not given")
     p.add_argument("--json", action="store_true",
@@ -1014,6 +1062,24 @@ def build_parser():
     p.add_argument("-v", "--verbose", action="store_true",
                    help="progress lines on stderr (reading, filtering)")
     p.set_defaults(handler=_cmd_fit, quiet=False)
+
+    p = sub.add_parser("batch", allow_abbrev=False, epilog=_UNITS_HELP,
+                       help="fit one model to every test in folders, in parallel",
+                       description="Fit one model to many crash tests (every NHTSA or ISO-MME "
+                                   "test folder, .EV5, .mme, .zip or .csv in the folders given) "
+                                   "on a process pool and write one row per test to a CSV table. "
+                                   "A test that fails is a row with the reason; the batch goes on.")
+    p.add_argument("paths", nargs="+", metavar="FOLDER", help="folders of tests, or test files")
+    f = _add_data_options(p, None)
+    f.add_argument("--model", type=_model_name, default="hybrid1", metavar="MODEL",
+                   help="model to fit (default hybrid1; +unloading for a two-phase model)")
+    p.add_argument("--out", default="results.csv", metavar="FILE",
+                   help="CSV table to write (default results.csv)")
+    p.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
+    p.add_argument("--workers", type=int, metavar="N",
+                   help="worker processes (default one per core)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(handler=_cmd_batch)
 
     p = sub.add_parser("simulate", allow_abbrev=False, epilog=_UNITS_HELP,
                        help="crash response of a model with given parameters",

@@ -25,7 +25,7 @@ from .kinematics import Kinematics
 from .models import Hybrid1, Hybrid2, TwoMass, _Hybrid, get_model
 from .units import G0
 
-__all__ = ["fit", "fit_two_phase", "compare", "DEFAULT_MODELS", "FitResult", "Comparison", "GoodnessOfFit", "goodness_of_fit"]
+__all__ = ["fit", "fit_two_phase", "model_name", "compare", "DEFAULT_MODELS", "FitResult", "Comparison", "GoodnessOfFit", "goodness_of_fit"]
 
 _SIGNALS = ("crush", "velocity", "acceleration")
 _OBJECTIVES = {"crush": {"crush": 1.0},
@@ -494,7 +494,7 @@ class FitResult:
                  f"(window {self.window_rule!r}, objective "
                  + ", ".join(f"{k} {v:g}" for k, v in self.objective.items()) + ")"]
         lines.append("parameters:")
-        units = {"k": "N/m", "c": "N·s/m", "m": "kg"}
+        units = {"k": "N/m", "c": "N·s/m", "m": "kg", "x": "m"}
         for k, v in self.parameters.items():
             se = self.standard_errors.get(k)
             unit = units.get(k[0], "")
@@ -673,6 +673,19 @@ def fit(model, data, *, window="end", objective="crush", weights=None, initial=N
                            f"objective {weights})")
     return _result(cls, problem, theta[best], kin, seg, (start, stop), rule, weights,
                    len(candidates), iterations)
+
+
+def model_name(model):
+    """The canonical name of a model class or name, two-phase names included.
+
+    Examples
+    --------
+    >>> model_name("Hybrid_1+unloading"), model_name("twomass")
+    ('hybrid1+unloading', 'two-mass')
+    """
+    if isinstance(model, str) and model.strip().lower().endswith("+unloading"):
+        return get_model(model.strip()[:-len("+unloading")]).name + "+unloading"
+    return get_model(model).name
 
 
 def fit_two_phase(loading, data, *, mass=None, v0=None, initial=None):

@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__, plotting
-from .fitting import compare
+from .fitting import DEFAULT_MODELS, compare
 from .kinematics import Kinematics
 from .models import CrashModel, TwoMass
 from .units import G0, to_kmh
@@ -41,7 +41,6 @@ __all__ = ["DEFAULT_MODELS", "fit_models", "write_report", "write_reports", "res
            "jsonable", "check_target", "replace_folder"]
 
 #: The models fitted by default, in the order of the seed paper's discussion.
-DEFAULT_MODELS = ("spring-mass", "kelvin", "maxwell", "hybrid1", "hybrid2", "two-mass")
 
 FIGURES = ("kinematics.png", "energy.png", "pole_zero.png", "bode.png")
 _MARKER = "crashctl_version"
@@ -61,7 +60,7 @@ _METRICS = (  # key, label, unit, factor from SI
 )
 _FIT_METRICS = ("max_crush", "time_of_max_crush", "rebound_velocity", "restitution",
                 "peak_deceleration")
-_UNITS = {"k": "N/m", "c": "N·s/m", "m": "kg"}
+_UNITS = {"k": "N/m", "c": "N·s/m", "m": "kg", "x": "m"}
 
 
 # ---------------------------------------------------------------------------

@@ -67,7 +67,7 @@ def test_report_writes_the_folder(built_report):
     # progress on stderr, one prefixed line per step
     lines = err.strip().splitlines()
     assert all(line.startswith("crashctl: ") for line in lines)
-    assert any("fitted 6 models" in line for line in lines)
+    assert any(f"fitted {len(report.DEFAULT_MODELS)} models" in line for line in lines)
     assert not any("error" in line for line in lines)
     # nothing left beside it
     assert sorted(p.name for p in folder.parent.iterdir()) == ["crashctl-report"]
@@ -107,8 +107,12 @@ def test_report_results_agree_with_compare(built_report, builtin_comparison):
             assert entry["coefficients"] is None
         else:
             np.testing.assert_allclose(entry["coefficients"], r.coefficients, rtol=1e-9)
-        np.testing.assert_allclose(np.array(entry["poles"]) @ [1, 1j], r.model.poles(), rtol=1e-9)
-        assert entry["pole_case"] == r.model.pole_case
+        if isinstance(r.model, cc.CrashModel):
+            np.testing.assert_allclose(np.array(entry["poles"]) @ [1, 1j], r.model.poles(),
+                                       rtol=1e-9)
+            assert entry["pole_case"] == r.model.pole_case
+        else:  # a two-phase model is not a linear system
+            assert "poles" not in entry
     h1 = data["models"]["hybrid1"]["equivalent_hybrids"]
     h2 = data["models"]["hybrid2"]["equivalent_hybrids"]
     for name in ("hybrid1", "hybrid2"):
@@ -124,7 +128,8 @@ def test_report_summary_holds_the_tables(built_report, builtin_comparison):
     best = builtin_comparison.best
     assert f"| 1 | {best.model.name} | {best.statistics.rmse * 1e3:.2f} |" in text
     assert report.DEFAULT_MODELS == ("spring-mass", "kelvin", "maxwell", "hybrid1", "hybrid2",
-                                     "two-mass")
+                                     "two-mass", "kelvin+unloading", "hybrid1+unloading",
+                                     "hybrid2+unloading")
     for r in builtin_comparison:
         assert f"`{r.model!r}`" in text
     assert f"| maximum dynamic crush C | {best.test.max_crush:.4g} | m |" in text
@@ -432,9 +437,41 @@ def test_python_m_crashctl_report(tmp_path):
     assert Path(proc.stdout.strip()) == (tmp_path / "rep").resolve()
     assert "Traceback" not in proc.stderr
     data = json.loads((tmp_path / "rep" / "results.json").read_text())
-    assert len(data["ranking"]) == 6
+    assert len(data["ranking"]) == len(report.DEFAULT_MODELS)
     assert all((tmp_path / "rep" / f).exists() for f in report.FIGURES)
     proc = subprocess.run([sys.executable, "-m", "crashctl", "fit", "nothing.ev5"], cwd=tmp_path,
                           env=env, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 2 and proc.stdout == ""
     assert proc.stderr.strip() == "crashctl: error: nothing.ev5: no such file or folder"
+
+
+# -- batch ------------------------------------------------------------------------------------
+
+def test_batch_fits_a_folder_and_records_failures(tmp_path):
+    import shutil
+
+    tests = tmp_path / "tests"
+    tests.mkdir()
+    shutil.copytree(cc.datasets.path(), tests / "v10146")
+    (tests / "broken.csv").write_text("time,acceleration\n0.0,abc\n")
+    table = tmp_path / "results.csv"
+    status, out, err = run("batch", str(tests), "--model", "kelvin", "--out", str(table),
+                           "--workers", "1", "-q")
+    assert status == 0, err
+    assert "fitted kelvin to 1 of 2 tests (1 failed" in out
+    rows = table.read_text().splitlines()
+    assert rows[0].startswith("test,model,status,error")
+    ok = [r for r in rows[1:] if ",ok," in r]
+    assert len(ok) == 1 and "v10146" in ok[0]
+    direct = cc.fit("kelvin", cc.datasets.nhtsa_10146())
+    k = float(ok[0].split(",")[4])
+    assert k == pytest.approx(direct.parameters["k"], rel=1e-9)
+    assert "broken.csv, line 2" in err
+
+
+def test_batch_errors(tmp_path):
+    assert_one_line_error(*run("batch", str(tmp_path / "nowhere"), "--model", "kelvin"),
+                          "no such file or folder")
+    assert_one_line_error(*run("batch", str(tmp_path), "--model", "hybrid3"), "hybrid3")
+    assert_one_line_error(*run("batch", str(tmp_path), "--out", str(tmp_path / "a" / "b.csv")),
+                          "does not exist")
