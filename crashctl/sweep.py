@@ -193,22 +193,29 @@ def _first_crossing(R, p, t0, h, order, rising, limit, h_max=None):
 def _newton(R, p, lo, hi, order):
     """Zero of the `order`-th derivative in [lo, hi] (a sign change), safeguarded Newton.
 
-    Each design stops on its own convergence, so a design's result does not
-    depend on the other designs of its chunk. NaN where [lo, hi] holds no sign change.
+    Started from the secant through the bracket's ends; each design stops on
+    its own convergence (a step below 1e-14 of t, or a value within the
+    rounding of the sum), so a design's result does not depend on the other
+    designs of its chunk. NaN where [lo, hi] holds no sign change.
     """
-    t = 0.5 * (lo + hi)
-    f_lo = _at(R, p, lo, order)
-    f_hi = _at(R, p, hi, order)
+    c = R * p ** order
+    c1 = c * p
+    f_lo = (c * np.exp(p * lo[:, None])).real.sum(axis=1)
+    f_hi = (c * np.exp(p * hi[:, None])).real.sum(axis=1)
     valid = (np.sign(f_lo) != np.sign(f_hi)) | (f_lo == 0) | (f_hi == 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(f_hi != f_lo, lo - f_lo * (hi - lo) / (f_hi - f_lo), 0.5 * (lo + hi))
+    t = np.where((t > lo) & (t < hi), t, 0.5 * (lo + hi))
     t[~valid] = np.nan
+    # the sum's rounding at the bracket's start (the terms only decay after it):
+    # below it Newton only dithers
+    noise = 64 * np.finfo(float).eps * (np.abs(c) * np.exp(p.real * lo[:, None])).sum(axis=1)
     live = np.flatnonzero(valid)
     for _ in range(_NEWTON):
-        Rl, pl, tl = R[live], p[live], t[live]
-        terms = Rl * pl ** order * np.exp(pl * tl[:, None])
-        f = terms.real.sum(axis=1)
-        df = (terms * pl).real.sum(axis=1)
-        # the sum's rounding: below it Newton only dithers
-        noise = 64 * np.finfo(float).eps * np.abs(terms).sum(axis=1)
+        tl = t[live]
+        e = np.exp(p[live] * tl[:, None])
+        f = (c[live] * e).real.sum(axis=1)
+        df = (c1[live] * e).real.sum(axis=1)
         same = np.sign(f) == np.sign(f_lo[live])
         lo[live] = np.where(same, tl, lo[live])
         hi[live] = np.where(same, hi[live], tl)
@@ -217,10 +224,11 @@ def _newton(R, p, lo, hi, order):
             new = tl - f / df
         bad = ~np.isfinite(new) | (new <= lo[live]) | (new >= hi[live])
         new = np.where(bad, 0.5 * (lo[live] + hi[live]), new)
-        new = np.where(np.abs(f) <= noise, tl, new)
+        quiet = np.abs(f) <= noise[live]
+        new = np.where(quiet, tl, new)
         t[live] = new
         live = live[(np.abs(new - tl) > 1e-14 * np.abs(tl))
-                    & (hi[live] - lo[live] > 1e-14 * np.abs(tl)) & (np.abs(f) > noise)]
+                    & (hi[live] - lo[live] > 1e-14 * np.abs(tl)) & ~quiet]
         if live.size == 0:
             break
     return t
