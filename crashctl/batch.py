@@ -21,6 +21,7 @@ from pathlib import Path
 
 from .fitting import fit, model_name
 from .kinematics import Kinematics
+from .readers import prepare_test, read_test
 
 __all__ = ["fit_many", "BatchResult"]
 
@@ -30,8 +31,6 @@ _METRIC_KEYS = ("max_crush", "time_of_max_crush", "rebound_velocity", "restituti
 
 def _fit_one(item, model, read_options, prepare_options, fit_options):
     """Read, prepare and fit one test; a row dict (never raises)."""
-    from .cli import prepare_test, read_test
-
     name = item if isinstance(item, (str, os.PathLike)) else getattr(item, "source", None)
     row = {"test": str(name) if name is not None else "", "model": model_name(model)}
     try:

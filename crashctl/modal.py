@@ -416,8 +416,6 @@ def quadratic_integral(A, z0, Q, t, states):
     -------
     ndarray, shape (T,)
     """
-    from scipy.linalg import expm
-
     n = A.shape[0]
     starts = np.concatenate([np.asarray(z0, float)[:, None], states[:, :-1]], axis=1)
     steps = np.diff(np.concatenate([[0.0], t]))

@@ -322,7 +322,7 @@ def _save_figures(folder, kin, comparison, progress):
         progress(f"wrote {name}")
 
     results = list(comparison.results)
-    fig, _ = plotting.plot_kinematics(kin, *results, title=f"Test and fitted models")
+    fig, _ = plotting.plot_kinematics(kin, *results, title="Test and fitted models")
     save(fig, "kinematics.png")
     shown = [comparison.best]
     for name in ("hybrid1", "hybrid2"):
