@@ -351,7 +351,9 @@ def sweep(model, v0, *, chunk=32768, workers=None, **parameters):
         nval = np.zeros_like(p)
         for j in range(num.shape[1]):
             nval = nval * p + num[:, j, None]
-        R = v0f[sl, None] * nval / dp
+        with np.errstate(divide="ignore", invalid="ignore"):
+            # an exactly repeated root divides by zero here; its design falls back below
+            R = v0f[sl, None] * nval / dp
         fallback[sl] = modal._relative_gap(p) < 1e-7
         # one pole of each conjugate pair, twice its residue; designs grouped
         # by how many poles remain
