@@ -28,7 +28,9 @@ def random_hybrids(n, rng):
 
 def median_time(fn, repeat):
     times = []
+    out = None
     for _ in range(repeat):
+        out = None  # free the previous result first, as a loop over batches would
         t0 = time.perf_counter()
         out = fn()
         times.append(time.perf_counter() - t0)

@@ -126,7 +126,7 @@ def _mode_sum(R, poles, t, dt):
 _UNSET = object()
 
 
-def _residue_sum(R, poles, t, out, rows_out, chunk=64, dt=_UNSET):
+def _residue_sum(R, poles, t, out, rows_out, chunk=256, dt=_UNSET):
     """out[rows_out] = Re sum_i R_i exp(p_i t) for (P, n_out, n) residues, in cache-sized chunks.
 
     The poles of a real system come in exact conjugate pairs whose terms are
