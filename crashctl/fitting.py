@@ -704,7 +704,8 @@ def fit_two_phase(loading, data, *, mass=None, v0=None, initial=None):
     Parameters
     ----------
     loading : str or model class
-        The loading law (single-mass models).
+        The loading law. For ``"two-mass"`` the front element unloads (see
+        `crashctl.TwoPhase`) and x_p is the front's permanent crush.
     data : Pulse or Kinematics
     mass, v0 : float, optional
         As for `fit`.
@@ -730,13 +731,25 @@ def fit_two_phase(loading, data, *, mass=None, v0=None, initial=None):
     stage1 = fit(cls, kin, window="tm", objective="kinematics", mass=mass, v0=v0, initial=initial)
     law = stage1.model
     v0 = stage1.test.v0 if v0 is None else float(v0)
-    plastic = TwoPhase.purely_plastic(law).switch(v0)
-    C, t_m, F_m = plastic["C"], plastic["t_m"], plastic["F_m"]
-    stored = float(law.crash(v0, t=np.array([0.0, t_m])).stored_energy[-1])
     seg = kin.window(tm_test, sep_test)
     sx = max(np.sqrt(np.mean(seg.crush ** 2)), 1e-12)
     sv = max(np.sqrt(np.mean(seg.velocity ** 2)), 1e-12)
-    m = law.m
+    m = law.total_mass
+    if isinstance(law, TwoMass):
+        # the front element unloads: x_p and the energy returned refer to the front crush x1
+        t_m = law.crash(v0).metrics.time_of_max_crush
+        A, _, z1, _, _ = law._system
+        z_m = modal.modal_response(A, v0 * z1, np.eye(4), np.array([t_m]))[:, 0]
+        C, F_m = z_m[0], law.k1 * z_m[0] + law.c1 * z_m[1]
+        stored = 0.5 * law.k1 * C ** 2
+        from .unloading import _TwoMassPhases
+        # only the loading law's matrices are used; the unloading law is the trial's
+        phases = _TwoMassPhases(TwoPhase(law, k_u=1.0, x_p=0.0))
+        A_f = phases.unloading_matrix(0.0)
+    else:
+        plastic = TwoPhase.purely_plastic(law).switch(v0)
+        C, t_m, F_m = plastic["C"], plastic["t_m"], plastic["F_m"]
+        stored = float(law.crash(v0, t=np.array([0.0, t_m])).stored_energy[-1])
 
     def unloading(q):
         s, r = 1 / (1 + np.exp(-q[0])), 1 / (1 + np.exp(-q[1]))
@@ -747,8 +760,19 @@ def fit_two_phase(loading, data, *, mass=None, v0=None, initial=None):
     tau = seg.time - t_m
 
     def residuals(q):
-        # the unloading phase in closed form (TwoPhase.evaluate), from the model's own t_m
         k_u, x_p = unloading(q)
+        if isinstance(law, TwoMass):
+            try:
+                A_u, off, tau_s, z_s = phases.unloading_law(z_m, k_u, x_p)
+            except ValueError:  # no separation: far from the data
+                return np.full(2 * tau.size, 1e3)
+            Z = np.empty((4, tau.size))
+            unl, free = (tau >= 0) & (tau <= tau_s), tau > tau_s
+            Z[:, tau < 0] = z_m[:, None]
+            Z[:, unl] = phases.states(A_u, z_m - off, tau[unl]) + off[:, None]
+            Z[:, free] = phases.states(A_f, z_s, tau[free] - tau_s)
+            return np.concatenate([(Z[2] - seg.crush) / sx, (Z[3] - seg.velocity) / sv])
+        # the unloading phase in closed form (TwoPhase.evaluate), from the model's own t_m
         w = np.sqrt(k_u / m)
         amp = C - x_p
         phase = np.clip(w * tau, 0.0, np.pi / 2)
@@ -760,7 +784,7 @@ def fit_two_phase(loading, data, *, mass=None, v0=None, initial=None):
     # starts: force continuity at a few permanent sets, and the test's rebound energy
     r_test = np.clip(0.5 * m * kin.metrics.rebound_velocity ** 2 / stored, 1e-4, 0.999)
     starts = []
-    for s0 in (0.5, 0.8, 0.95):
+    for s0 in ((0.8,) if isinstance(law, TwoMass) else (0.5, 0.8, 0.95)):
         r_cont = np.clip(0.5 * F_m * (1 - s0) * C / stored, 1e-4, 0.999)
         for r0 in (r_test, r_cont):
             starts.append([np.log(s0 / (1 - s0)), np.log(r0 / (1 - r0))])
@@ -795,8 +819,8 @@ def fit_two_phase(loading, data, *, mass=None, v0=None, initial=None):
         metrics[key] = {"test": float(a), "model": float(b), "error_percent": float(err)}
     notes = list(stage1.notes)
     notes.append(f"loading law fitted on 0–{tm_test:.4f} s (crush and velocity), unloading on "
-                 f"{tm_test:.4f}–{sep_test:.4f} s; x_p = {x_p / C:.3f} C, returned energy "
-                 f"{0.5 * k_u * (C - x_p) ** 2 / stored:.3f} of the energy stored at C")
+                 f"{tm_test:.4f}–{sep_test:.4f} s; x_p = {x_p:.4g} m, returned energy "
+                 f"{0.5 * k_u * (C - x_p) ** 2 / stored:.3f} of the energy stored at maximum crush")
     return FitResult(model=model, parameters=params, standard_errors=se, statistics=stats["crush"],
                      statistics_by_signal=stats, window=(0.0, float(sep_test)), window_rule="two-phase",
                      objective={"crush": 1.0, "velocity": 1.0}, coefficients=stage1.coefficients,

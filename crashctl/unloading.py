@@ -22,6 +22,7 @@ from functools import cached_property
 import control as ct
 import numpy as np
 
+from . import modal
 from ._validation import positive_scalar, time_array
 from .kinematics import Kinematics
 from .models import CrashModel, TwoMass
@@ -36,7 +37,10 @@ class TwoPhase:
     Parameters
     ----------
     loading : CrashModel
-        Any single-mass crashctl model (spring-mass, Kelvin, Maxwell, hybrids).
+        Any crashctl model. For `TwoMass` the loading ends when the passenger
+        compartment m2 stops; then the front element k1 ∥ c1 unloads,
+        F1 = k_u (x1 − x_p), with x_p the front's permanent crush, while the
+        coupling k2 ∥ c2 stays linear; separation when F1 reaches zero.
     k_u : float, optional
         Unloading stiffness [N/m]; default: from `x_p` and force continuity.
     x_p : float, optional
@@ -61,10 +65,10 @@ class TwoPhase:
     def __post_init__(self):
         if not isinstance(self.loading, CrashModel):
             raise TypeError(f"loading must be a crashctl model, got {type(self.loading).__name__}")
-        if isinstance(self.loading, TwoMass):
-            raise ValueError("a two-mass loading law is not supported: its unloading would "
-                             "need a law for each spring; use a single-mass loading law")
         if self.plastic:
+            if isinstance(self.loading, TwoMass):
+                raise ValueError("purely plastic unloading is defined for single-mass loading "
+                                 "laws; give a two-mass loading law k_u or x_p")
             return
         if self.k_u is None and self.x_p is None:
             raise ValueError("give k_u (N/m) or x_p (m), or both; the one left out follows "
@@ -92,11 +96,16 @@ class TwoPhase:
 
     @property
     def m(self):
-        return self.loading.m
+        """The moving mass [kg] (for a two-mass loading law, m1 + m2)."""
+        return self.loading.total_mass
 
     @property
     def total_mass(self):
-        return self.loading.m
+        return self.loading.total_mass
+
+    @property
+    def _two_mass(self):
+        return isinstance(self.loading, TwoMass)
 
     @property
     def parameters(self):
@@ -122,6 +131,8 @@ class TwoPhase:
             ``v_rebound`` [m/s].
         """
         v0 = positive_scalar("v0", v0)
+        if self._two_mass:
+            return _TwoMassPhases(self).switch(v0)
         met = self.loading.crash(v0).metrics
         t_m, C = met.time_of_max_crush, met.max_crush
         if not np.isfinite(t_m):
@@ -180,6 +191,9 @@ class TwoPhase:
         """Crush [m], velocity [m/s], acceleration [m/s²] at times t (exact, piecewise)."""
         s = self.switch(v0) if switch is None else switch
         t = np.asarray(t, dtype=float)
+        if self._two_mass:
+            Z, acc = _TwoMassPhases(self).evaluate(v0, t, s)
+            return Z[2], Z[3], acc[1]
         x, v, a = (np.empty_like(t) for _ in range(3))
         load = t <= s["t_m"]
         if load.any():
@@ -216,7 +230,8 @@ class TwoPhase:
         other blocks (an occupant, a restraint) with `control.interconnect`.
         Reloading beyond C is not modelled: the unloading line continues.
         The unloading law is that of `switch` at impact speed `v0` (needed
-        when `k_u` or `x_p` follow from force continuity).
+        when `k_u` or `x_p` follow from force continuity). For a two-mass
+        loading law the input force acts on m2 and the outputs are m2's.
 
         Examples
         --------
@@ -226,6 +241,8 @@ class TwoPhase:
         >>> sys.ninputs, sys.noutputs, sys.nstates
         (1, 3, 3)
         """
+        if self._two_mass:
+            return self._two_mass_nlsys(v0)
         A, B, _, C, _ = self.loading._system
         n = A.shape[0]
         m = self.m
@@ -276,6 +293,42 @@ class TwoPhase:
         return ct.nlsys(update, output, inputs=["F"], outputs=["crush", "velocity", "acceleration"],
                         states=[*self.loading.state_names, "C"], name=self.name)
 
+    def _two_mass_nlsys(self, v0):
+        tm = self.loading
+        A, B, _, _, _ = tm._system
+        if self.k_u is not None and self.x_p is not None:
+            k_u, x_p = self.k_u, self.x_p
+        elif v0 is None:
+            raise ValueError("this unloading law follows from force continuity at the impact "
+                             "speed: give v0 to nlsys")
+        else:
+            sw = self.switch(v0)
+            k_u, x_p = sw["k_u"], sw["x_p"]
+        A_u = _TwoMassPhases(self).unloading_matrix(0.0)  # the coupling alone
+
+        def loading(z, cmax):
+            return z[3] > 0 and z[2] >= cmax - 1e-12 * max(abs(cmax), 1e-9)
+
+        def derivative(z, cmax, F):
+            if loading(z, cmax):
+                return A @ z + B[:, 1] * F
+            dz = A_u @ z + B[:, 1] * F
+            dz[1] -= max(k_u * (z[0] - x_p), 0.0) / tm.m1  # the unloading front, in contact
+            return dz
+
+        def update(t, state, u, params):
+            z, cmax = state[:4], state[4]
+            dz = derivative(z, cmax, float(np.atleast_1d(u)[0]))
+            return np.concatenate([dz, [max(dz[2], 0.0) if loading(z, cmax) else 0.0]])
+
+        def output(t, state, u, params):
+            z, cmax = state[:4], state[4]
+            dz = derivative(z, cmax, float(np.atleast_1d(u)[0]))
+            return np.array([z[2], z[3], dz[3]])
+
+        return ct.nlsys(update, output, inputs=["F"], outputs=["crush", "velocity", "acceleration"],
+                        states=[*tm.state_names, "C"], name=self.name)
+
     def initial_state(self, v0):
         """The `nlsys` state at impact: velocity v0, nothing deflected."""
         return np.concatenate([v0 * self.loading._system[2], [0.0]])
@@ -286,9 +339,17 @@ class TwoPhaseResponse(Kinematics):
 
     def __init__(self, model, v0, t):
         s = model.switch(v0)
-        x, v, a = model.evaluate(v0, t, switch=s)
-        super().__init__(t, x, v, a, v0=v0, mass=model.m, title=f"Crash response of {model!r}",
-                         sysname=model.name)
+        extra = None
+        self._Z = None
+        if model._two_mass:
+            Z, acc = _TwoMassPhases(model).evaluate(v0, np.asarray(t, float), s)
+            x, v, a = Z[2], Z[3], acc[1]
+            extra = {"x1": Z[0], "v1": Z[1], "a1": acc[0], "relative_crush": Z[2] - Z[0]}
+            self._Z = Z
+        else:
+            x, v, a = model.evaluate(v0, t, switch=s)
+        super().__init__(t, x, v, a, v0=v0, mass=model.m, extra=extra,
+                         title=f"Crash response of {model!r}", sysname=model.name)
         self.model = model
         self.switch = s
 
@@ -299,6 +360,18 @@ class TwoPhaseResponse(Kinematics):
 
         m = Kinematics.metrics.func(self)
         s = self.switch
+        if self.model._two_mass:
+            from .metrics import _peak
+
+            e = abs(s["v_rebound"]) / self.v0
+            contact = self.time <= s["t_sep"]
+            peak, t_peak = _peak(self.time[contact], self.acceleration[contact])
+            dv = self.v0 + abs(s["v_rebound"])
+            return dataclasses.replace(
+                m, max_crush=s["C"], time_of_max_crush=s["t_m"], separation_time=s["t_sep"],
+                rebound_velocity=s["v_rebound"], restitution=e, delta_v=dv,
+                peak_deceleration=peak, time_of_peak_deceleration=t_peak,
+                mean_deceleration=dv / s["t_sep"], energy_dissipated=(1 - e * e) * m.energy_absorbed)
         load = self.model.loading.crash(self.v0).metrics
         e = abs(s["v_rebound"]) / self.v0
         peak_unl = s["k_u"] * (s["C"] - s["x_p"]) / self.model.m if not self.model.plastic else 0.0
@@ -321,6 +394,9 @@ class TwoPhaseResponse(Kinematics):
     def _energies(self):
         s = self.switch
         t = self.time
+        if self.model._two_mass:
+            stored, dissipated, _ = _TwoMassPhases(self.model).energies(self.v0, t, s, self._Z)
+            return stored, dissipated
         load = t <= s["t_m"]
         stored = np.zeros_like(t)
         dissipated = np.zeros_like(t)
@@ -349,12 +425,17 @@ class TwoPhaseResponse(Kinematics):
     def plastic_work(self):
         """Energy dissipated at the switch [J]: loading-spring energy not returned on unloading."""
         s = self.switch
+        if self.model._two_mass:
+            return float(s["stored_front"] - 0.5 * s["k_u"] * (s["x1m"] - s["x_p"]) ** 2)
         r_m = self.model.loading.crash(self.v0, t=np.array([0.0, s["t_m"]]))
         returned = 0.0 if self.model.plastic else 0.5 * s["k_u"] * (s["C"] - s["x_p"]) ** 2
         return float(r_m.stored_energy[-1]) - returned
 
     @property
     def kinetic_energy(self):
+        if self.model._two_mass:
+            tm = self.model.loading
+            return 0.5 * (tm.m1 * self.output("v1") ** 2 + tm.m2 * self.velocity ** 2)
         return 0.5 * self.model.m * self.velocity ** 2
 
     @property
@@ -369,6 +450,180 @@ class TwoPhaseResponse(Kinematics):
 
     @property
     def returned_energy(self):
-        """Energy given back by the unloading spring, ½ k_u (C − x_p)² = ½ m v′² [J]."""
+        """Energy given back by the unloading spring, ½ k_u (C − x_p)² = ½ m v′² [J].
+
+        For a two-mass loading law ½ k_u (x1 − x_p)² at the switch, part of
+        which stays in the masses' relative motion after separation.
+        """
         s = self.switch
+        if self.model._two_mass:
+            return 0.5 * s["k_u"] * (s["x1m"] - s["x_p"]) ** 2
         return 0.0 if self.model.plastic else 0.5 * s["k_u"] * (s["C"] - s["x_p"]) ** 2
+
+
+# ---------------------------------------------------------------------------
+# a two-mass loading law: the front element unloads, the coupling stays linear
+
+class _TwoMassPhases:
+    """Matrices and events of a two-mass loading law with an unloading front.
+
+    Loading: the linear two-mass model until the passenger compartment m2
+    first stops (its maximum crush, the one compared with a test). Then the
+    front element k1 ∥ c1 unloads elastically, F1 = k_u (x1 − x_p), while the
+    coupling k2 ∥ c2 between the masses stays as it was; contact ends when
+    F1 reaches zero (x1 = x_p); then both masses fly free, still coupled. The
+    unloading phase is linear about the equilibrium x1 = x2 = x_p, the free
+    phase linear, so both come from the modal kernel exactly.
+    """
+
+    def __init__(self, model):
+        tm = model.loading
+        self.model = model
+        self.tm = tm
+        self.A, _, self.z1, _, _ = tm._system
+        self.M = tm.m1 + tm.m2
+
+    def unloading_matrix(self, k_u):
+        tm = self.tm
+        A = self.A.copy()
+        A[1, 0] = -(k_u + tm.k2) / tm.m1
+        A[1, 1] = -tm.c2 / tm.m1
+        return A
+
+    def states(self, A, z0, t):
+        return modal.modal_response(A, z0, np.eye(4), np.atleast_1d(np.asarray(t, float)))
+
+    def switch(self, v0):
+        tm = self.tm
+        met = tm.crash(v0).metrics
+        t_m, C = met.time_of_max_crush, met.max_crush
+        if not np.isfinite(t_m):
+            raise ValueError(f"{tm!r} never stops at v0 = {v0:g} m/s: there is no maximum crush "
+                             "to unload from")
+        z_m = self.states(self.A, v0 * self.z1, [t_m])[:, 0]
+        x1m, v1m = z_m[0], z_m[1]
+        F_m = tm.k1 * x1m + tm.c1 * v1m
+        stored = 0.5 * tm.k1 * x1m ** 2
+        model = self.model
+        if model.plastic:
+            raise ValueError("purely plastic unloading is defined for single-mass loading laws; "
+                             "give a two-mass loading law k_u or x_p")
+        k_u, x_p = model.k_u, model.x_p
+        if x_p is not None and not x_p < x1m:
+            raise ValueError(f"x_p = {x_p:g} m must lie below the front crush x1 = {x1m:.6g} m "
+                             f"at the maximum crush of m2 (v0 = {v0:g} m/s)")
+        if k_u is None:
+            k_u = F_m / (x1m - x_p)
+            if not k_u > 0:
+                raise ValueError(f"the front force at maximum crush is {F_m:.6g} N: no positive "
+                                 "unloading stiffness continues it")
+        elif x_p is None:
+            x_p = x1m - F_m / k_u
+            if x_p < 0:
+                raise ValueError(f"k_u = {k_u:g} N/m continues the front force {F_m:.6g} N only "
+                                 f"with x_p = {x_p:.4g} m < 0; give a stiffer k_u or x_p")
+        if 0.5 * k_u * (x1m - x_p) ** 2 > stored * (1 + 1e-9):
+            raise ValueError(f"k_u = {k_u:.6g} N/m about x_p = {x_p:.6g} m would return "
+                             f"{0.5 * k_u * (x1m - x_p) ** 2:.6g} J, more than the {stored:.6g} J "
+                             "the front spring stores at maximum crush")
+        A_u, off, tau_s, z_s = self.unloading_law(z_m, k_u, x_p)
+        t_sep = t_m + tau_s
+        v_reb = (tm.m1 * z_s[1] + tm.m2 * z_s[3]) / self.M
+        return dict(t_m=t_m, C=C, F_m=F_m, k_u=k_u, x_p=x_p, t_sep=t_sep, v_rebound=v_reb,
+                    z_m=z_m, z_s=z_s, x1m=x1m, stored_front=stored, A_u=A_u, offset=off)
+
+    def _separation(self, A_u, y_m, k_u):
+        """Time after t_m at which x1 first returns to x_p (y1 = 0), exactly."""
+        p = modal.eigenvalues(A_u)
+        if modal._relative_gap(p, np.abs(A_u).sum(axis=1).max()) < modal.CLUSTER_TOL:
+            def y1(tau):
+                return self.states(A_u, y_m, np.atleast_1d(tau))[0]
+        else:
+            # the residue expansion of x1 - x_p, evaluated without the kernel's overhead
+            R = modal.residues(A_u, y_m, np.eye(4)[:1], p)[0]
+
+            def y1(tau):
+                return (R * np.exp(np.multiply.outer(np.atleast_1d(tau), p))).real.sum(axis=-1)
+        horizon = 2 * np.pi / np.abs(p).max()
+        limit = 60.0 / np.abs(p[np.abs(p) > 0]).min()
+        while True:
+            tau = np.linspace(0.0, horizon, 401)
+            y = y1(tau)
+            hit = np.flatnonzero((y[:-1] > 0) & (y[1:] <= 0))
+            if hit.size:
+                lo, hi = tau[hit[0]], tau[hit[0] + 1]
+                break
+            if horizon >= limit:
+                raise ValueError("the front never returns to its permanent crush x_p: no "
+                                 "separation (the coupling holds the car against the barrier)")
+            horizon *= 2
+        for _ in range(60):  # bisection: the first crossing of one grid step, to 2^-60 of it
+            mid = 0.5 * (lo + hi)
+            if y1(mid)[0] > 0:
+                lo = mid
+            else:
+                hi = mid
+        return 0.5 * (lo + hi)
+
+    def unloading_law(self, z_m, k_u, x_p):
+        """Unloading matrix, offset, separation time after t_m and state there."""
+        A_u = self.unloading_matrix(k_u)
+        off = np.array([x_p, 0.0, x_p, 0.0])
+        tau_s = self._separation(A_u, z_m - off, k_u)
+        z_s = self.states(A_u, z_m - off, [tau_s])[:, 0] + off
+        return A_u, off, tau_s, z_s
+
+    def evaluate(self, v0, t, s):
+        """States (4, T) and accelerations a1, a2 on the three phases."""
+        t = np.asarray(t, dtype=float)
+        Z = np.empty((4, t.size))
+        acc = np.empty((2, t.size))
+        A_f = self.unloading_matrix(0.0)
+        phases = [(t <= s["t_m"], self.A, v0 * self.z1, 0.0, np.zeros(4)),
+                  ((t > s["t_m"]) & (t <= s["t_sep"]), s["A_u"], s["z_m"] - s["offset"],
+                   s["t_m"], s["offset"]),
+                  (t > s["t_sep"], A_f, s["z_s"], s["t_sep"], np.zeros(4))]
+        for mask, A, y0, t0, off in phases:
+            if mask.any():
+                Y = self.states(A, y0, t[mask] - t0)
+                Z[:, mask] = Y + off[:, None]
+                dY = A @ Y
+                acc[:, mask] = dY[[1, 3]]
+        return Z, acc
+
+    def energies(self, v0, t, s, Z):
+        """Stored and dissipated energy histories [J] over the three phases."""
+        tm = self.tm
+        stored = np.empty(t.size)
+        dissipated = np.empty(t.size)
+        Q1 = tm.c1 * np.outer([0, 1.0, 0, 0], [0, 1.0, 0, 0])
+        Q2 = tm.c2 * np.outer([0, -1.0, 0, 1.0], [0, -1.0, 0, 1.0])
+        coupling = 0.5 * tm.k2 * (Z[2] - Z[0]) ** 2
+        load = t <= s["t_m"]
+        unl = (t > s["t_m"]) & (t <= s["t_sep"])
+        free = t > s["t_sep"]
+        z0 = v0 * self.z1
+
+        def integral(A, y0, Q, tau, Y):
+            return modal.quadratic_integral(A, y0, Q, tau, Y) if tau.size else np.zeros(0)
+
+        if load.any():
+            stored[load] = 0.5 * tm.k1 * Z[0, load] ** 2 + coupling[load]
+            dissipated[load] = integral(self.A, z0, Q1 + Q2, t[load], Z[:, load])
+        grid_m = np.array([s["t_m"]])
+        d_m = float(integral(self.A, z0, Q1 + Q2, grid_m, self.states(self.A, z0, grid_m))[0])
+        plastic = s["stored_front"] - 0.5 * s["k_u"] * (s["x1m"] - s["x_p"]) ** 2
+        y_m = s["z_m"] - s["offset"]
+        if unl.any():
+            tau = t[unl] - s["t_m"]
+            Y = Z[:, unl] - s["offset"][:, None]
+            stored[unl] = 0.5 * s["k_u"] * (Z[0, unl] - s["x_p"]) ** 2 + coupling[unl]
+            dissipated[unl] = d_m + plastic + integral(s["A_u"], y_m, Q2, tau, Y)
+        if free.any():
+            tau_s = np.array([s["t_sep"] - s["t_m"]])
+            d_s = d_m + plastic + float(integral(s["A_u"], y_m, Q2, tau_s,
+                                                 self.states(s["A_u"], y_m, tau_s))[0])
+            A_f = self.unloading_matrix(0.0)
+            stored[free] = coupling[free]
+            dissipated[free] = d_s + integral(A_f, s["z_s"], Q2, t[free] - s["t_sep"], Z[:, free])
+        return stored, dissipated, plastic

@@ -8,6 +8,7 @@ from scipy.integrate import solve_ivp
 import crashctl as cc
 
 KELVIN = cc.Kelvin(k=4e5, c=2.5e4, m=1500.0)
+TWO_MASS = cc.TwoMass(m1=450, m2=900, c1=13300, c2=9800, k1=1_099_000, k2=693_000)
 HYBRID = cc.Hybrid2(k1=1e5, k2=1e6, c=2e4, m=1000.0)
 V0 = 15.0
 
@@ -133,8 +134,10 @@ def test_bad_two_phase_requests():
         cc.TwoPhase(KELVIN, x_p=5.0).crash(V0)
     with pytest.raises(ValueError, match="more than the"):
         cc.TwoPhase(KELVIN, k_u=1e9, x_p=0.0).crash(V0)
-    with pytest.raises(ValueError, match="two-mass loading law is not supported"):
-        cc.TwoPhase(cc.TwoMass(m1=450, m2=900, c1=13300, c2=9800, k1=1.1e6, k2=6.9e5), k_u=1e6)
+    with pytest.raises(ValueError, match="purely plastic unloading is defined for single-mass"):
+        cc.TwoPhase.purely_plastic(TWO_MASS)
+    with pytest.raises(ValueError, match="must lie below the front crush"):
+        cc.TwoPhase(TWO_MASS, x_p=2.0).crash(V0)
     with pytest.raises(TypeError, match="crashctl model"):
         cc.TwoPhase("kelvin", k_u=1e6)
     with pytest.raises(ValueError, match="give v0"):
@@ -170,3 +173,76 @@ def test_two_phase_fit_recovers_a_synthetic_test():
         assert fit.parameters[name] == pytest.approx(value, rel=1e-4), name
     assert fit.contact_statistics.rmse < 1e-6
     assert "unloading on" in fit.report()
+
+
+# -- a two-mass loading law: the front unloads, the coupling stays linear ---------------------
+
+TWO_MASS_CARS = [cc.TwoPhase(TWO_MASS, k_u=5e6), cc.TwoPhase(TWO_MASS, x_p=0.2),
+                 cc.TwoPhase(TWO_MASS, k_u=4e6, x_p=0.15)]
+
+
+def _two_mass_rhs(tm, front):
+    """Equations (1), (2) with the front element's force `front(x1, v1)`."""
+    def rhs(_, z):
+        x1, v1, x2, v2 = z
+        coupling = tm.k2 * (x2 - x1) + tm.c2 * (v2 - v1)
+        return [v1, (coupling - front(x1, v1)) / tm.m1, v2, -coupling / tm.m2]
+    return rhs
+
+
+@pytest.mark.parametrize("car", TWO_MASS_CARS, ids=repr)
+def test_two_mass_piecewise_solution_matches_an_ode_integration_with_events(car):
+    tm, s = car.loading, car.switch(V0)
+
+    def m2_stops(t, z):
+        return z[3]
+    m2_stops.terminal, m2_stops.direction = True, -1
+    load = solve_ivp(_two_mass_rhs(tm, lambda x1, v1: tm.k1 * x1 + tm.c1 * v1), (0, 5.0),
+                     [0, V0, 0, V0], events=m2_stops, rtol=1e-12, atol=1e-14, method="Radau")
+    t_m, z_m = load.t_events[0][0], load.y_events[0][0]
+    assert t_m == pytest.approx(s["t_m"], rel=1e-8)
+    assert z_m[2] == pytest.approx(s["C"], rel=1e-8)
+    k_u, x_p = s["k_u"], s["x_p"]
+
+    def front_free(t, z):
+        return z[0] - x_p
+    front_free.terminal, front_free.direction = True, -1
+    unl = solve_ivp(_two_mass_rhs(tm, lambda x1, v1: k_u * (x1 - x_p)), (t_m, t_m + 5.0), z_m,
+                    events=front_free, rtol=1e-12, atol=1e-14, method="Radau", dense_output=True)
+    t_sep, z_s = unl.t_events[0][0], unl.y_events[0][0]
+    assert t_sep == pytest.approx(s["t_sep"], rel=1e-8)
+    np.testing.assert_allclose(s["z_s"], z_s, rtol=1e-7, atol=1e-9)
+    v_cm = (tm.m1 * z_s[1] + tm.m2 * z_s[3]) / (tm.m1 + tm.m2)
+    assert car.crash(V0).rebound_velocity == pytest.approx(v_cm, rel=1e-7)
+    free = solve_ivp(_two_mass_rhs(tm, lambda x1, v1: 0.0), (t_sep, t_sep + 0.05), z_s,
+                     rtol=1e-12, atol=1e-14, dense_output=True)
+    t = np.linspace(t_sep + 1e-4, t_sep + 0.05, 50)
+    x, v, _ = car.evaluate(V0, t)
+    np.testing.assert_allclose(x, free.sol(t)[2], rtol=1e-7, atol=1e-9)
+
+
+@pytest.mark.parametrize("car", TWO_MASS_CARS[:2], ids=repr)
+def test_two_mass_nonlinear_io_system_and_energies(car):
+    r = car.crash(V0)
+    res = ct.input_output_response(car.nlsys(v0=V0), r.time, 0.0, X0=car.initial_state(V0),
+                                   solve_ivp_kwargs=dict(rtol=1e-10, atol=1e-12, method="LSODA"))
+    assert np.abs(res.outputs[0] - r.crush).max() < 1e-6 * r.max_crush
+    total = r.kinetic_energy + r.stored_energy + r.dissipated_energy
+    np.testing.assert_allclose(total, r.initial_energy, rtol=1e-9)
+    assert r.plastic_work >= 0
+    s = r.switch
+    # contact ends with the front back at its permanent crush
+    assert np.interp(s["t_sep"], r.time, r.output("x1")) == pytest.approx(s["x_p"], abs=1e-6)
+
+
+def test_two_mass_two_phase_fit_follows_a_synthetic_test():
+    truth = cc.TwoPhase(TWO_MASS, k_u=5e6, x_p=0.15)
+    r = truth.crash(V0, t=np.arange(0.0, 0.25, 1e-4))
+    kin = cc.Kinematics(r.time, r.crush, r.velocity, r.acceleration, v0=V0, mass=1350.0)
+    fit = cc.fit("two-mass+unloading", kin)
+    assert isinstance(fit.model.loading, cc.TwoMass)
+    # a single mass's loading curve does not identify all six two-mass parameters (the
+    # loading fit is exact, 1e-7 m, with other ones), so the unloading that follows differs;
+    # the fitted model still follows the test within 1 cm RMS over the contact phase
+    assert fit.contact_statistics.rmse < 1e-2
+    assert abs(fit.metrics["max_crush"]["error_percent"]) < 1.0
