@@ -198,6 +198,8 @@ class _Problem:
         lo, hi = zip(*[(np.log(0.02 / 0.98), np.log(0.98 / 0.02)) if n == "m1/M" else _LOG_BOUNDS
                        for n in names])
         self.lower, self.upper = np.array(lo), np.array(hi)
+        P = len(names)
+        self._steps = np.concatenate([np.zeros((1, P)), np.eye(P)]) * (1j * _STEP)
 
     def params(self, theta):
         """Model parameters for free log-parameters theta (..., p) (complex allowed)."""
@@ -222,8 +224,7 @@ class _Problem:
         t = self.t[::stride]
         N, P = theta.shape
         if jacobian:
-            steps = np.concatenate([np.zeros((1, P)), np.eye(P)]) * (1j * _STEP)
-            th = theta[:, None, :] + steps[None]  # (N, 1+P, P)
+            th = theta[:, None, :] + self._steps[None]  # (N, 1+P, P)
         else:
             th = theta[:, None, :].astype(complex)
         num, den = self.cls.crash_polynomials(**self.params(th))
@@ -283,7 +284,7 @@ class _Problem:
         return np.where(np.isfinite(c), c, np.inf)
 
 
-def _levenberg_marquardt(problem, theta0, max_iter=200, tol=1e-10):
+def _levenberg_marquardt(problem, theta0, max_iter=200, tol=1e-10, stride=1):
     """Minimise ||r(theta)||² from several starts at once (theta0: (S, p)).
 
     Marquardt's scaled damping with Nielsen's update of the damping from the
@@ -292,7 +293,7 @@ def _levenberg_marquardt(problem, theta0, max_iter=200, tol=1e-10):
     """
     theta = np.clip(np.array(theta0, dtype=float), problem.lower, problem.upper)
     S, P = theta.shape
-    r, J = problem.residuals(theta)
+    r, J = problem.residuals(theta, stride=stride)
     cost = np.einsum("sn,sn->s", r, r)
     cost = np.where(np.isfinite(cost), cost, np.inf)
     lam = np.full(S, 1e-3)
@@ -318,7 +319,7 @@ def _levenberg_marquardt(problem, theta0, max_iter=200, tol=1e-10):
         step = trial - theta[idx]
         predicted = -(2 * np.einsum("sp,sp->s", g, step)
                       + np.einsum("sp,spq,sq->s", step, JTJ, step))
-        r_new, J_new = problem.residuals(trial)
+        r_new, J_new = problem.residuals(trial, stride=stride)
         with np.errstate(over="ignore", invalid="ignore"):
             c_new = np.einsum("sn,sn->s", r_new, r_new)
         moved = np.abs(step).max(axis=1)
@@ -661,8 +662,10 @@ def fit(model, data, *, window="end", objective="crush", weights=None, initial=N
     starts = _pick_starts(problem, candidates)
     if initial is not None and not (starts == candidates[0]).all(axis=1).any():
         starts = np.vstack([candidates[0], starts])
-    # a few iterations from every start, then the leader polished to convergence
-    theta, cost, it1 = _levenberg_marquardt(problem, starts, max_iter=3)
+    # a few iterations from every start on a thinned record, then the leader
+    # polished to convergence on every sample
+    theta, cost, it1 = _levenberg_marquardt(problem, starts, max_iter=3,
+                                            stride=max(1, problem.t.size // 300))
     lead = int(np.argmin(cost))
     theta, cost, it2 = _levenberg_marquardt(problem, theta[lead:lead + 1], max_iter=300)
     iterations = it1 + it2

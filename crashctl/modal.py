@@ -120,7 +120,9 @@ def _mode_sum(R, poles, t, dt):
     M = R[:, :, None, :] * starts[:, None, :, :]
     left = np.concatenate([M.real, -M.imag], axis=-1).reshape(c, n_out * nb, 2 * K)
     right = np.concatenate([offsets.real, offsets.imag], axis=1)
-    return np.matmul(left, right).reshape(c, n_out, nb * L)[:, :, :T]
+    # one model (a fit's iteration) is a single BLAS product; many, a batched one
+    prod = np.dot(left[0], right[0])[None] if c == 1 else np.matmul(left, right)
+    return prod.reshape(c, n_out, nb * L)[:, :, :T]
 
 
 _UNSET = object()
@@ -136,14 +138,19 @@ def _residue_sum(R, poles, t, out, rows_out, chunk=256, dt=_UNSET):
     work is spent on padding. Chunks run on a thread per core: numpy releases
     the interpreter lock inside them.
     """
+    if dt is _UNSET:
+        dt = _uniform_step(t)
+    if R.shape[0] == 1:
+        keep = poles[0].imag >= 0
+        weight = np.where(poles[0, keep].imag > 0, 2.0, 1.0)
+        out[rows_out[0]] = _mode_sum(R[:, :, keep] * weight, poles[:, keep], t, dt)[0]
+        return
     upper = poles.imag >= 0
     R = R * np.where(poles.imag > 0, 2.0, 1.0)[:, None, :]
     order = np.argsort(~upper, axis=1, kind="stable")
     poles = np.take_along_axis(poles, order, axis=1)
     R = np.take_along_axis(R, order[:, None, :], axis=2)
     kept = upper.sum(axis=1)
-    if dt is _UNSET:
-        dt = _uniform_step(t)
     jobs = []
     for count in np.unique(kept):
         rows = np.flatnonzero(kept == count)

@@ -100,9 +100,8 @@ class CrashModel:
         """
         p = {k: np.asarray(params[k]) for k in cls.parameter_names()}
         num, den = cls._polynomials(p)
-        shape = np.broadcast_shapes(*(np.shape(c) for c in num + den))
-        return (np.stack([np.broadcast_to(c, shape) for c in num], axis=-1),
-                np.stack([np.broadcast_to(c, shape) for c in den], axis=-1))
+        both = np.stack(np.broadcast_arrays(*num, *den), axis=-1)
+        return both[..., :len(num)], both[..., len(num):]
 
     @classmethod
     def _batch_params(cls, params):
