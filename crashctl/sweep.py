@@ -144,22 +144,39 @@ def _roots(den):
 
 def _at(R, p, t, order):
     """Re sum_i R_i p_i^order exp(p_i t) at one time t (P,) per design."""
-    return (R * p ** order * np.exp(p * t[:, None])).real.sum(axis=1)
+    return _real_sum(R * _pow(p, order) * np.exp(p * t[:, None]))
+
+
+def _pow(p, order):
+    """p ** order for a small integer order, by products (complex pow is slow)."""
+    out = np.ones_like(p)
+    for _ in range(order):
+        out = out * p
+    return out
+
+
+def _real_sum(z):
+    """Re z summed over its few columns (faster than a reduction along a short axis)."""
+    out = z[:, 0].real.copy()
+    for k in range(1, z.shape[1]):
+        out += z[:, k].real
+    return out
 
 
 def _on_grid(R, p, t0, h, order, points=_GRID):
     """The expansion's `order`-th derivative on the grids t0 + j h, j < points: (P, points).
 
-    Powers of exp(p h) by cumulative products (one complex product a point)
-    and the real part taken as two real products.
+    Powers of exp(p h) by repeated products over (P, K) arrays, one grid point
+    at a time, so no (P, K, points) temporary is formed.
     """
-    c = R * p ** order * np.exp(p * t0[:, None])
+    w = R * _pow(p, order) * np.exp(p * t0[:, None])
     step = np.exp(p * h[:, None])
-    powers = np.empty(step.shape + (points,), complex)
-    powers[:, :, 0] = 1.0
-    np.cumprod(np.broadcast_to(step[:, :, None], step.shape + (points - 1,)), axis=2,
-               out=powers[:, :, 1:])
-    return (c.real[:, :, None] * powers.real - c.imag[:, :, None] * powers.imag).sum(axis=1)
+    out = np.empty((points, R.shape[0]))
+    out[0] = _real_sum(w)
+    for j in range(1, points):
+        np.multiply(w, step, out=w)
+        out[j] = _real_sum(w)
+    return out.T
 
 
 def _first_crossing(R, p, t0, h, order, rising, limit, h_max=None):
@@ -198,10 +215,10 @@ def _newton(R, p, lo, hi, order):
     rounding of the sum), so a design's result does not depend on the other
     designs of its chunk. NaN where [lo, hi] holds no sign change.
     """
-    c = R * p ** order
+    c = R * _pow(p, order)
     c1 = c * p
-    f_lo = (c * np.exp(p * lo[:, None])).real.sum(axis=1)
-    f_hi = (c * np.exp(p * hi[:, None])).real.sum(axis=1)
+    f_lo = _real_sum(c * np.exp(p * lo[:, None]))
+    f_hi = _real_sum(c * np.exp(p * hi[:, None]))
     valid = (np.sign(f_lo) != np.sign(f_hi)) | (f_lo == 0) | (f_hi == 0)
     with np.errstate(divide="ignore", invalid="ignore"):
         t = np.where(f_hi != f_lo, lo - f_lo * (hi - lo) / (f_hi - f_lo), 0.5 * (lo + hi))
@@ -211,11 +228,14 @@ def _newton(R, p, lo, hi, order):
     # below it Newton only dithers
     noise = 64 * np.finfo(float).eps * (np.abs(c) * np.exp(p.real * lo[:, None])).sum(axis=1)
     live = np.flatnonzero(valid)
+    everyone = live.size == t.size
     for _ in range(_NEWTON):
         tl = t[live]
-        e = np.exp(p[live] * tl[:, None])
-        f = (c[live] * e).real.sum(axis=1)
-        df = (c1[live] * e).real.sum(axis=1)
+        # while every design is still iterating, skip the gathers
+        pl, cl, c1l = (p, c, c1) if everyone else (p[live], c[live], c1[live])
+        e = np.exp(pl * tl[:, None])
+        f = _real_sum(cl * e)
+        df = _real_sum(c1l * e)
         same = np.sign(f) == np.sign(f_lo[live])
         lo[live] = np.where(same, tl, lo[live])
         hi[live] = np.where(same, hi[live], tl)
@@ -229,6 +249,7 @@ def _newton(R, p, lo, hi, order):
         t[live] = new
         live = live[(np.abs(new - tl) > 1e-14 * np.abs(tl))
                     & (hi[live] - lo[live] > 1e-14 * np.abs(tl)) & ~quiet]
+        everyone = live.size == t.size
         if live.size == 0:
             break
     return t
