@@ -30,6 +30,33 @@ from .models import CrashModel, TwoMass
 __all__ = ["TwoPhase", "TwoPhaseResponse"]
 
 
+def _resolve_law(k_u, x_p, crush, force, stored, what):
+    """The unloading law (k_u, x_p) from the one(s) given and force continuity, validated.
+
+    `crush` and `force` are the unloading element's deflection and force at
+    the switch, `stored` the energy its loading spring holds there; `what`
+    names that deflection in the messages.
+    """
+    if x_p is not None and not x_p < crush:
+        raise ValueError(f"x_p = {x_p:g} m must lie below {what} = {crush:.6g} m")
+    if k_u is None:
+        k_u = force / (crush - x_p)
+        if not k_u > 0:
+            raise ValueError(f"the force at maximum crush is {force:.6g} N: no positive "
+                             "unloading stiffness continues it")
+    elif x_p is None:
+        x_p = crush - force / k_u
+        if x_p < 0:
+            raise ValueError(f"k_u = {k_u:g} N/m continues the force {force:.6g} N at maximum "
+                             f"crush only with x_p = {x_p:.4g} m < 0; give a stiffer k_u "
+                             f"(>= {force / crush:.6g} N/m) or x_p")
+    if 0.5 * k_u * (crush - x_p) ** 2 > stored * (1 + 1e-9):
+        raise ValueError(f"k_u = {k_u:.6g} N/m about x_p = {x_p:.6g} m would return "
+                         f"{0.5 * k_u * (crush - x_p) ** 2:.6g} J, more than the {stored:.6g} J "
+                         "the loading law stores at maximum crush")
+    return k_u, x_p
+
+
 @dataclass(frozen=True)
 class TwoPhase:
     """A loading law followed by elastic unloading about a permanent crush.
@@ -143,26 +170,9 @@ class TwoPhase:
         if self.plastic:
             return dict(t_m=t_m, C=C, F_m=F_m, k_u=np.inf, x_p=C, omega_u=np.inf, t_sep=t_m,
                         v_rebound=0.0)
-        k_u, x_p = self.k_u, self.x_p
-        if x_p is not None and not x_p < C:
-            raise ValueError(f"x_p = {x_p:g} m must lie below the maximum crush C = {C:.6g} m "
-                             f"of the loading law at v0 = {v0:g} m/s")
-        if k_u is None:
-            k_u = F_m / (C - x_p)
-            if not k_u > 0:
-                raise ValueError(f"the loading force at maximum crush is {F_m:.6g} N: no "
-                                 "positive unloading stiffness continues it")
-        elif x_p is None:
-            x_p = C - F_m / k_u
-            if x_p < 0:
-                raise ValueError(f"k_u = {k_u:g} N/m continues the force {F_m:.6g} N at maximum "
-                                 f"crush only with x_p = {x_p:.4g} m < 0; give a stiffer k_u "
-                                 f"(>= {F_m / C:.6g} N/m) or x_p")
         stored = float(resp.stored_energy[-1])
-        if 0.5 * k_u * (C - x_p) ** 2 > stored * (1 + 1e-9):
-            raise ValueError(f"k_u = {k_u:.6g} N/m about x_p = {x_p:.6g} m would return "
-                             f"{0.5 * k_u * (C - x_p) ** 2:.6g} J, more than the {stored:.6g} J the "
-                             "loading law stores at maximum crush")
+        k_u, x_p = _resolve_law(self.k_u, self.x_p, C, F_m, stored,
+                                f"the maximum crush C of the loading law at v0 = {v0:g} m/s")
         w = np.sqrt(k_u / self.m)
         return dict(t_m=t_m, C=C, F_m=F_m, k_u=k_u, x_p=x_p, omega_u=w,
                     t_sep=t_m + np.pi / (2 * w), v_rebound=-(C - x_p) * w)
@@ -508,24 +518,8 @@ class _TwoMassPhases:
         if model.plastic:
             raise ValueError("purely plastic unloading is defined for single-mass loading laws; "
                              "give a two-mass loading law k_u or x_p")
-        k_u, x_p = model.k_u, model.x_p
-        if x_p is not None and not x_p < x1m:
-            raise ValueError(f"x_p = {x_p:g} m must lie below the front crush x1 = {x1m:.6g} m "
-                             f"at the maximum crush of m2 (v0 = {v0:g} m/s)")
-        if k_u is None:
-            k_u = F_m / (x1m - x_p)
-            if not k_u > 0:
-                raise ValueError(f"the front force at maximum crush is {F_m:.6g} N: no positive "
-                                 "unloading stiffness continues it")
-        elif x_p is None:
-            x_p = x1m - F_m / k_u
-            if x_p < 0:
-                raise ValueError(f"k_u = {k_u:g} N/m continues the front force {F_m:.6g} N only "
-                                 f"with x_p = {x_p:.4g} m < 0; give a stiffer k_u or x_p")
-        if 0.5 * k_u * (x1m - x_p) ** 2 > stored * (1 + 1e-9):
-            raise ValueError(f"k_u = {k_u:.6g} N/m about x_p = {x_p:.6g} m would return "
-                             f"{0.5 * k_u * (x1m - x_p) ** 2:.6g} J, more than the {stored:.6g} J "
-                             "the front spring stores at maximum crush")
+        k_u, x_p = _resolve_law(model.k_u, model.x_p, x1m, F_m, stored,
+                                f"the front crush x1 at the maximum crush of m2 (v0 = {v0:g} m/s)")
         A_u, off, tau_s, z_s = self.unloading_law(z_m, k_u, x_p)
         t_sep = t_m + tau_s
         v_reb = (tm.m1 * z_s[1] + tm.m2 * z_s[3]) / self.M
