@@ -302,9 +302,14 @@ def _chunk_metrics(R, p, v0):
     start = np.zeros(idx.size)
     live = np.arange(idx.size)
     hp = np.minimum(h[ok][sep], t_s / (_GRID - 1))
-    for _ in range(_MAX_LOBES):
-        lo3, hi3 = _first_crossing(Rs[live], ps[live], start[live], hp[live], 3, rising=True,
-                                   limit=t_s[live], h_max=h_osc[ok][sep][live])
+    h_lobe = h_osc[ok][sep]
+    for lobe in range(_MAX_LOBES):
+        # the first maximum on the fine grid (a fast mode's early peak is short);
+        # after it, one stretch to the separation unless an oscillation asks for finer steps
+        step = hp[live] if lobe == 0 else np.minimum(
+            h_lobe[live], np.maximum((t_s[live] - start[live]) / (_GRID - 1), hp[live]))
+        lo3, hi3 = _first_crossing(Rs[live], ps[live], start[live], step, 3, rising=True,
+                                   limit=t_s[live], h_max=h_lobe[live])
         found = np.isfinite(lo3) & (lo3 < t_s[live])
         live, lo3, hi3 = live[found], lo3[found], np.minimum(hi3[found], t_s[live[found]])
         if live.size == 0:
