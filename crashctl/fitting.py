@@ -636,6 +636,12 @@ def fit(model, data, *, window="end", objective="crush", weights=None, initial=N
     (600000, 20000)
     """
     if isinstance(model, str) and model.strip().lower().endswith("+unloading"):
+        chosen = [name for name, value, default in (
+            ("window", window, "end"), ("objective", objective, "crush"),
+            ("weights", weights, None), ("mass_split", mass_split, None)) if value != default]
+        if chosen:
+            raise ValueError(f"a two-phase fit chooses its own windows and objective (loading on "
+                             f"[0, t_m], unloading to separation); {', '.join(chosen)} cannot be set")
         return fit_two_phase(model.strip()[:-len("+unloading")], data, mass=mass, v0=v0,
                              initial=initial)
     cls = get_model(model)

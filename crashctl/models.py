@@ -520,11 +520,8 @@ class _Hybrid(CrashModel):
         t, u, v = self.coefficients
         r = np.roots([1.0, -t, u, -v])
         real = np.abs(r.imag) <= 1e-9 * np.abs(r).max()
-        ordered = np.concatenate([np.sort(r[real].real), r[~real][np.argsort(r[~real].imag)]])
-        if real.sum() == 1:
-            # β as the real root so that ε, ω follow from the paper's formulas
-            return ordered
-        return ordered.astype(complex)
+        return np.concatenate([np.sort(r[real].real),
+                               r[~real][np.argsort(r[~real].imag)]]).astype(complex)
 
     def closed_form(self, v0, t):
         """Crush, velocity, acceleration from the closed-form solutions.

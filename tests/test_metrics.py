@@ -406,8 +406,9 @@ def test_hermite_interpolate_reproduces_cubics(coef, t0, h):
     t1 = t0 + h
     tq = t0 + h * np.linspace(-0.5, 1.5, 17)      # inside and (extrapolating) outside
     got = hermite_interpolate(t0, t1, p(t0), p(t1), dp(t0), dp(t1), tq)
+    # (+1e-300: hypothesis draws subnormal coefficients, whose rounding is not relative)
     scale = np.abs(coef).sum() * (1 + abs(t0) + 2 * h) ** 3
-    np.testing.assert_allclose(got, p(tq), rtol=0, atol=1e-12 * scale)
+    np.testing.assert_allclose(got, p(tq), rtol=0, atol=1e-12 * scale + 1e-300)
 
 
 def test_hermite_interpolate_end_values_and_slopes():

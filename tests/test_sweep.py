@@ -85,7 +85,9 @@ def test_designs_that_never_stop_or_never_separate_give_nan():
     # an overdamped Maxwell model: the damper yields for good, the crush creeps on
     res = cc.sweep("maxwell", v0=15.0, k=np.array([1e7]), c=np.array([1e2]), m=1000.0)
     met = cc.Maxwell(k=1e7, c=1e2, m=1000.0).crash(15.0).metrics
-    assert np.isnan(met.time_of_max_crush) == np.isnan(res.time_of_max_crush[0])
+    assert np.isnan(met.time_of_max_crush)
+    for key in _METRICS:
+        assert np.isnan(getattr(res, key)[0]), key
 
 
 def test_repeated_roots_use_the_exact_kernel():

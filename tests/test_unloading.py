@@ -142,6 +142,9 @@ def test_bad_two_phase_requests():
         cc.TwoPhase("kelvin", k_u=1e6)
     with pytest.raises(ValueError, match="give v0"):
         cc.TwoPhase(KELVIN, k_u=2e6).nlsys()
+    kin = cc.TwoPhase(KELVIN, k_u=2e6).crash(V0)
+    with pytest.raises(ValueError, match="window, objective cannot be set"):
+        cc.fit("kelvin+unloading", kin, window="tm", objective="all")
 
 
 @pytest.fixture(scope="module")
