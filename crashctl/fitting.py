@@ -92,39 +92,6 @@ def goodness_of_fit(y, yhat, p):
 # ---------------------------------------------------------------------------
 # the vectorised residual/Jacobian kernel
 
-def _polyval(coef, x):
-    """Evaluate polynomials coef (..., d) (highest first) at x (..., k)."""
-    out = np.zeros(x.shape, dtype=np.result_type(coef, x))
-    for j in range(coef.shape[-1]):
-        out = out * x + coef[..., j, None]
-    return out
-
-
-def _polyder(coef):
-    d = coef.shape[-1] - 1
-    if d == 0:
-        return np.zeros_like(coef)
-    return coef[..., :-1] * np.arange(d, 0, -1)
-
-
-def _polymul(a, b):
-    out = np.zeros(np.broadcast_shapes(a.shape[:-1], b.shape[:-1]) + (a.shape[-1] + b.shape[-1] - 1,),
-                   dtype=np.result_type(a, b))
-    for i in range(a.shape[-1]):
-        out[..., i:i + b.shape[-1]] += a[..., i, None] * b
-    return out
-
-
-def _roots(den):
-    """Roots of monic polynomials den (N, n+1) through batched companion matrices."""
-    N, n1 = den.shape
-    n = n1 - 1
-    comp = np.zeros((N, n, n))
-    comp[:, 0, :] = -den[:, 1:]
-    comp[:, np.arange(1, n), np.arange(n - 1)] = 1.0
-    return modal.eigenvalues(comp)
-
-
 def _rational_response(num, den, dnum, dden, t, orders, dt=None):
     """Derivatives `orders` of x(t) (per unit v0) and their parameter Jacobian.
 
@@ -132,38 +99,23 @@ def _rational_response(num, den, dnum, dden, t, orders, dt=None):
     derivatives. Returns Y (N, O, T), J (N, p, O, T) and the mask of sets with
     near-repeated poles, for which Y and J are not filled.
     """
-    N = num.shape[0]
-    P = dnum.shape[1]
-    O = len(orders)
-    poles = _roots(den)
-    clustered = modal._relative_gap(poles) < modal.CLUSTER_TOL
-    Y = np.zeros((N, O, t.size))
-    J = np.zeros((N, P, O, t.size))
-    ok = np.flatnonzero(~clustered)
-    if ok.size == 0:
-        return Y, J, clustered
-    p = poles[ok]
-    n_ok, K = p.shape
-    d1 = _polyval(_polyder(den[ok]), p)
-    d2 = _polyval(_polyder(_polyder(den[ok])), p)
-    n_at = _polyval(num[ok].astype(complex), p)
-    o = np.asarray(orders)[None, :, None]
-    po = p[:, None, :] ** o  # (n, O, K)
-    Q = _polymul(dnum[ok], den[ok][:, None, :]) - _polymul(num[ok][:, None, :], dden[ok])
-    q = _polyval(Q, p[:, None, :])[:, :, None, :]  # (n, P, 1, K)
-    dq = _polyval(_polyder(Q), p[:, None, :])[:, :, None, :]
-    qo = po[:, None] * q  # (n, P, O, K)
-    dqo = o * p[:, None, None, :] ** np.maximum(o - 1, 0) * q + po[:, None] * dq
-    inv = 1.0 / d1[:, None, None, :]
-    a = qo * inv ** 2
-    b = dqo * inv ** 2 - qo * (d2[:, None, None, :] * inv ** 3)
-    R = np.concatenate([po * (n_at / d1)[:, None, :], a.reshape(n_ok, P * O, K),
-                        b.reshape(n_ok, P * O, K)], axis=1)
-    out = np.empty((n_ok, R.shape[1], t.size))
-    modal._residue_sum(R, p, t, out, np.arange(n_ok), dt=dt)
-    Y[ok] = out[:, :O]
-    J[ok] = (out[:, O:O + P * O].reshape(n_ok, P, O, t.size) * t
-             + out[:, O + P * O:].reshape(n_ok, P, O, t.size))
+    # compiled on first use (cached on disk), so importing crashctl stays light
+    from . import _fitkernels
+
+    N, P = dnum.shape[:2]
+    Y = np.empty((N, len(orders), t.size))
+    J = np.empty((N, P, len(orders), t.size))
+    clustered = np.zeros(N, bool)
+    n = den.shape[1] - 1
+    comp = np.zeros((N, n, n))
+    comp[:, 0, :] = -den[:, 1:]
+    comp[:, np.arange(1, n), np.arange(n - 1)] = 1.0
+    # LAPACK's real solver: batched, and exact conjugate pairs
+    poles = np.ascontiguousarray(np.linalg.eigvals(comp), complex)
+    _fitkernels.response(poles, np.ascontiguousarray(num, float), np.ascontiguousarray(den, float),
+                       np.ascontiguousarray(dnum, float), np.ascontiguousarray(dden, float),
+                       np.ascontiguousarray(t, float), 0.0 if dt is None else float(dt),
+                       np.asarray(orders, np.int64), modal.CLUSTER_TOL, Y, J, clustered)
     return Y, J, clustered
 
 
@@ -291,11 +243,12 @@ def _levenberg_marquardt(problem, theta0, max_iter=200, tol=1e-10, stride=1):
     ratio of actual to predicted reduction; a step is accepted only where it
     lowers the cost. Returns theta (S, p), cost (S,), iterations.
     """
+    from . import _fitkernels as fk
+
     theta = np.clip(np.array(theta0, dtype=float), problem.lower, problem.upper)
     S, P = theta.shape
     r, J = problem.residuals(theta, stride=stride)
-    cost = np.einsum("sn,sn->s", r, r)
-    cost = np.where(np.isfinite(cost), cost, np.inf)
+    A, g, cost = fk.normal_equations(r, J)
     lam = np.full(S, 1e-3)
     nu = np.full(S, 2.0)
     active = np.isfinite(cost)
@@ -304,38 +257,11 @@ def _levenberg_marquardt(problem, theta0, max_iter=200, tol=1e-10, stride=1):
         idx = np.flatnonzero(active)
         if idx.size == 0:
             break
-        Ja, ra = J[idx], r[idx]
-        JTJ = np.einsum("spn,sqn->spq", Ja, Ja)
-        g = np.einsum("spn,sn->sp", Ja, ra)
-        diag = np.einsum("spp->sp", JTJ)
-        diag = np.maximum(diag, 1e-12 * diag.max(axis=1, keepdims=True) + 1e-300)
-        M = JTJ + lam[idx, None, None] * (diag[:, :, None] * np.eye(P))
-        try:
-            delta = -np.linalg.solve(M, g[..., None])[..., 0]
-        except np.linalg.LinAlgError:
-            delta = -g / diag / (1 + lam[idx, None])
-        delta = np.where(np.isfinite(delta), delta, 0.0)
-        trial = np.clip(theta[idx] + delta, problem.lower, problem.upper)
-        step = trial - theta[idx]
-        predicted = -(2 * np.einsum("sp,sp->s", g, step)
-                      + np.einsum("sp,spq,sq->s", step, JTJ, step))
+        trial, predicted = fk.propose(theta, A, g, lam, problem.lower, problem.upper, idx)
         r_new, J_new = problem.residuals(trial, stride=stride)
-        with np.errstate(over="ignore", invalid="ignore"):
-            c_new = np.einsum("sn,sn->s", r_new, r_new)
-        moved = np.abs(step).max(axis=1)
-        better = np.isfinite(c_new) & (c_new < cost[idx]) & (moved > 0)
-        rho = np.where(better, (cost[idx] - c_new) / np.maximum(predicted, 1e-300), 0.0)
-        gain = np.where(better, (cost[idx] - c_new) / np.maximum(cost[idx], 1e-300), 0.0)
-        upd = idx[better]
-        theta[upd], r[upd], J[upd], cost[upd] = trial[better], r_new[better], J_new[better], c_new[better]
-        lam[upd] *= np.maximum(1 / 3, 1 - (2 * np.clip(rho[better], 0, 1) - 1) ** 3)
-        lam[upd] = np.maximum(lam[upd], 1e-15)
-        nu[upd] = 2.0
-        rej = idx[~better]
-        lam[rej] *= nu[rej]
-        nu[rej] *= 2.0
-        done = (better & (gain < tol)) | (~better & (lam[idx] > 1e12)) | (moved < 1e-10)
-        active[idx[done]] = False
+        A_new, g_new, c_new = fk.normal_equations(r_new, J_new)
+        fk.accept(idx, trial, predicted, c_new, A_new, g_new, theta, cost, A, g, lam, nu,
+                  active, tol)
     return theta, cost, it
 
 

@@ -937,9 +937,17 @@ class CrashResponse(Kinematics):
         if np.sign(f_lo) == np.sign(f_hi):
             return guess
         x = guess if lo < guess < hi else 0.5 * (lo + hi)
+        # below the rounding of the modal sum Newton only dithers
+        R = self._crush_residues
+        if R is not None:
+            poles = self.model.poles()
+            noise = 64 * np.finfo(float).eps * float(
+                np.abs(R * poles ** order * np.exp(poles * lo)).sum())
+        else:
+            noise = 64 * np.finfo(float).eps * max(abs(f_lo), abs(f_hi))
         for _ in range(60):
             f, df = self._exact(x, order)[0], self._exact(x, order + 1)[0]
-            if f == 0:
+            if abs(f) <= noise:
                 return x
             if np.sign(f) == np.sign(f_lo):
                 lo, f_lo = x, f
