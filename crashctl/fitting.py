@@ -23,6 +23,7 @@ import numpy as np
 from . import modal
 from .kinematics import Kinematics
 from .models import Hybrid1, Hybrid2, TwoMass, _Hybrid, get_model
+from .sweep import model_metrics
 from .units import G0
 
 __all__ = ["fit", "fit_two_phase", "model_name", "compare", "DEFAULT_MODELS", "FitResult", "Comparison", "GoodnessOfFit", "goodness_of_fit"]
@@ -96,27 +97,22 @@ def _rational_response(num, den, dnum, dden, t, orders, dt=None):
     """Derivatives `orders` of x(t) (per unit v0) and their parameter Jacobian.
 
     num (N, a), den (N, n+1) monic; dnum (N, p, a), dden (N, p, n+1) their
-    derivatives. Returns Y (N, O, T), J (N, p, O, T) and the mask of sets with
-    near-repeated poles, for which Y and J are not filled.
+    derivatives. Returns Y (N, O, T), J (N, p, O, T) and a status per set:
+    0 done, 1 near-repeated poles, 2 a non-finite coefficient (Y and J not
+    filled for either).
     """
     # compiled on first use (cached on disk), so importing crashctl stays light
-    from . import _fitkernels
+    from . import _kernels
 
     N, P = dnum.shape[:2]
     Y = np.empty((N, len(orders), t.size))
     J = np.empty((N, P, len(orders), t.size))
-    clustered = np.zeros(N, bool)
-    n = den.shape[1] - 1
-    comp = np.zeros((N, n, n))
-    comp[:, 0, :] = -den[:, 1:]
-    comp[:, np.arange(1, n), np.arange(n - 1)] = 1.0
-    # LAPACK's real solver: batched, and exact conjugate pairs
-    poles = np.ascontiguousarray(np.linalg.eigvals(comp), complex)
-    _fitkernels.response(poles, np.ascontiguousarray(num, float), np.ascontiguousarray(den, float),
-                       np.ascontiguousarray(dnum, float), np.ascontiguousarray(dden, float),
-                       np.ascontiguousarray(t, float), 0.0 if dt is None else float(dt),
-                       np.asarray(orders, np.int64), modal.CLUSTER_TOL, Y, J, clustered)
-    return Y, J, clustered
+    status = np.empty(N, np.int8)
+    _kernels.fit_response(np.ascontiguousarray(num, float), np.ascontiguousarray(den, float),
+                         np.ascontiguousarray(dnum, float), np.ascontiguousarray(dden, float),
+                         np.ascontiguousarray(t, float), 0.0 if dt is None else float(dt),
+                         np.asarray(orders, np.int64), modal.CLUSTER_TOL, Y, J, status)
+    return Y, J, status
 
 
 # ---------------------------------------------------------------------------
@@ -183,21 +179,16 @@ class _Problem:
         dnum = num[:, 1:].imag / _STEP if jacobian else np.zeros((N, 0, num.shape[-1]))
         dden = den[:, 1:].imag / _STEP if jacobian else np.zeros((N, 0, den.shape[-1]))
         num, den = num[:, 0].real, den[:, 0].real
-        bad = ~(np.isfinite(num).all(axis=1) & np.isfinite(den).all(axis=1)
-                & np.isfinite(dnum).all(axis=(1, 2)) & np.isfinite(dden).all(axis=(1, 2)))
-        if bad.any():
-            # a step that overflowed: a harmless stand-in, its cost set to inf below
-            num[bad], den[bad] = 0.0, np.eye(1, den.shape[1])[0] + np.eye(1, den.shape[1], 1)[0]
-            dnum[bad], dden[bad] = 0.0, 0.0
-        Y, J, clustered = _rational_response(num, den, dnum, dden, t, self.orders,
-                                             dt=None if self.dt is None else self.dt * stride)
-        clustered &= ~bad
-        if clustered.any():
-            idx = np.flatnonzero(clustered)
-            Y[idx], Jc = self._state_space(theta[idx], jacobian, t)
-            if jacobian:
-                J[idx] = Jc
-        Y[bad] = np.inf
+        Y, J, status = _rational_response(num, den, dnum, dden, t, self.orders,
+                                          dt=None if self.dt is None else self.dt * stride)
+        if status.any():
+            clustered = np.flatnonzero(status == 1)
+            if clustered.size:
+                Y[clustered], Jc = self._state_space(theta[clustered], jacobian, t)
+                if jacobian:
+                    J[clustered] = Jc
+            # a step that overflowed: infinite cost, so it is never taken
+            Y[status == 2] = np.inf
         return self.v0 * Y, self.v0 * J
 
     def _state_space(self, theta, jacobian, t):
@@ -243,7 +234,7 @@ def _levenberg_marquardt(problem, theta0, max_iter=200, tol=1e-10, stride=1):
     ratio of actual to predicted reduction; a step is accepted only where it
     lowers the cost. Returns theta (S, p), cost (S,), iterations.
     """
-    from . import _fitkernels as fk
+    from . import _kernels as fk
 
     theta = np.clip(np.array(theta0, dtype=float), problem.lower, problem.upper)
     S, P = theta.shape
@@ -815,14 +806,16 @@ def _result(cls, problem, theta, kin, seg, window, rule, weights, n_starts, iter
     response = model.crash(problem.v0, t=kin.time)
     inside = (kin.time >= seg.time[0]) & (kin.time <= seg.time[-1])
     stats = {s: _gof(getattr(seg, s), getattr(response, s)[inside], p) for s in _SIGNALS}
-    model_m = response.metrics
-    if not np.isfinite(model_m.separation_time):
-        # the model separates after the end of the test's record
-        model_m = model.crash(problem.v0).metrics
+    # the model's events on its exact expansion, also when they fall after
+    # the end of the test's record
+    model_m = model_metrics(model, problem.v0)
+    if not np.isfinite(model_m["separation_time"]):
+        met = model.crash(problem.v0).metrics
+        model_m = {key: getattr(met, key) for key in _METRIC_KEYS}
     test_m = kin.metrics
     metrics = {}
     for key in _METRIC_KEYS:
-        a, b = getattr(test_m, key), getattr(model_m, key)
+        a, b = getattr(test_m, key), model_m[key]
         err = 100 * (b - a) / abs(a) if np.isfinite(a) and np.isfinite(b) and a != 0 else np.nan
         metrics[key] = {"test": float(a), "model": float(b), "error_percent": float(err)}
     coefficients = getattr(model, "coefficients", None)

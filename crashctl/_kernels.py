@@ -1,0 +1,632 @@
+"""Compiled numerical kernels: polynomial roots, event search, fit responses and steps.
+
+Everything numba compiles lives in this one module because numba's on-disk
+cache is keyed by the source file of each function only: a kernel that
+calls a function from another module would keep running the old compiled
+code after that module changed.
+
+The kernels replace loops that numpy can only run as many small array
+operations (a fit's few parameter sets per iteration) or with every item
+paying for the slowest one (a sweep's event searches, whose scans stop at
+different points for different designs).
+"""
+
+import numpy as np
+from numba import njit
+
+_JIT = dict(cache=True, nogil=True, error_model="numpy")
+_EPS = np.finfo(float).eps
+
+
+# ---------------------------------------------------------------------------
+# roots and values of small monic polynomials
+#
+# Characteristic polynomials have degree 1 to 4. Degrees up to 3 are solved
+# in closed form (the stable quadratic formula; Cardano's cancellation-free
+# branch or the trigonometric form of the cubic), polished by Newton steps;
+# higher degrees by the eigenvalues of the companion matrix. A zero constant
+# term gives an exact zero root (the Maxwell model's permanent set).
+
+@njit(**_JIT)
+def horner(coef, x):
+    """Value, first and second derivative at x of the polynomial coef (highest power first)."""
+    f = 0j
+    d1 = 0j
+    d2 = 0j
+    for a in coef:
+        d2 = d2 * x + d1
+        d1 = d1 * x + f
+        f = f * x + a
+    return f, d1, 2.0 * d2
+
+
+@njit(**_JIT)
+def _polish(den, r, steps):
+    for _ in range(steps):
+        f, df, _ = horner(den, r)
+        if abs(df) > 0:
+            r = r - f / df
+    return r
+
+
+@njit(**_JIT)
+def _cubic(a, b, c, out):
+    """Roots of s^3 + a s^2 + b s + c into out[0:3]."""
+    p = b - a * a / 3
+    q = 2 * a ** 3 / 27 - a * b / 3 + c
+    disc = (q / 2) ** 2 + (p / 3) ** 3
+    if disc > 0:
+        # one real root (Cardano, the cancellation-free branch)
+        u = np.cbrt(-q / 2 - np.copysign(np.sqrt(disc), q))
+        y1 = u - p / (3 * u) if u != 0 else 0.0
+        r_real = y1 - a / 3
+        s = -a - r_real  # sum of the pair
+        # product of the pair by Vieta, from whichever relation does not cancel
+        if abs(r_real * s) < 0.5 * abs(b) or r_real == 0:
+            prod = b - r_real * s
+        else:
+            prod = -c / r_real
+        half = s / 2
+        im = np.sqrt(max(prod - half * half, 0.0))
+        pair_re = np.sqrt(max(half * half - prod, 0.0))
+        out[0] = r_real + 0j
+        out[1] = complex(half + pair_re, im)
+        out[2] = complex(half - pair_re, -im)
+    else:
+        # three real roots (trigonometric form)
+        mp = -p / 3
+        rad = 2 * np.sqrt(max(mp, 0.0))
+        arg = (3 * q / (2 * p)) * np.sqrt(1 / max(mp, 1e-300)) if p != 0 else 0.0
+        phi = np.arccos(min(max(arg, -1.0), 1.0)) / 3
+        for k in range(3):
+            out[k] = rad * np.cos(phi - 2 * np.pi * k / 3) - a / 3 + 0j
+
+
+@njit(**_JIT)
+def monic_roots(den, out):
+    """Roots of the monic polynomial den (n+1,) into out (n,) complex."""
+    n = den.size - 1
+    zeros = 0
+    while zeros < n - 1 and den[n - zeros] == 0:
+        zeros += 1
+    m = n - zeros
+    for k in range(m, n):
+        out[k] = 0j
+    if m == 1:
+        out[0] = -den[1] + 0j
+    elif m == 2:
+        b, c = den[1], den[2]
+        disc = b * b - 4 * c
+        sq = np.sqrt(abs(disc))
+        if disc >= 0:
+            # stable real pair: q = -(b + sign(b) sqrt(disc))/2, roots q and c/q
+            q = -0.5 * (b + np.copysign(sq, b))
+            out[0] = q + 0j
+            out[1] = (c / q if q != 0 else 0.0) + 0j
+        else:
+            out[0] = complex(-0.5 * b, 0.5 * sq)
+            out[1] = complex(-0.5 * b, -0.5 * sq)
+    elif m == 3:
+        _cubic(den[1], den[2], den[3], out)
+        for k in range(3):
+            out[k] = _polish(den[:4], out[k], 2)
+    else:
+        comp = np.zeros((m, m), np.complex128)
+        for j in range(m):
+            comp[0, j] = -den[j + 1]
+        for j in range(1, m):
+            comp[j, j - 1] = 1.0
+        ev = np.linalg.eigvals(comp)
+        for k in range(m):
+            out[k] = _polish(den[:m + 1], ev[k], 1)
+        _conjugate_pairs(out[:m])
+
+
+@njit(**_JIT)
+def _conjugate_pairs(r):
+    """Make the roots of a real polynomial exactly real or exactly conjugate, in place.
+
+    The complex eigensolver gives a conjugate pair only to rounding and a
+    real root with a rounding-size imaginary part; each root of positive
+    imaginary part is paired with the nearest conjugate among the rest, and
+    the roots left unpaired are real.
+    """
+    n = r.size
+    paired = np.zeros(n, np.bool_)
+    for i in range(n):
+        if paired[i] or r[i].imag <= 0:
+            continue
+        best, dist = -1, np.inf
+        for j in range(n):
+            if j != i and not paired[j] and r[j].imag <= 0:
+                d = abs(r[j] - np.conj(r[i]))
+                if d < dist:
+                    best, dist = j, d
+        if best >= 0 and dist <= 1e-6 * abs(r[i]):
+            re = 0.5 * (r[i].real + r[best].real)
+            im = 0.5 * (r[i].imag - r[best].imag)
+            r[i], r[best] = complex(re, im), complex(re, -im)
+            paired[i] = paired[best] = True
+    for i in range(n):
+        if not paired[i]:
+            r[i] = r[i].real + 0j
+
+
+@njit(**_JIT)
+def relative_gap(p, K):
+    """min |p_i - p_j| / max(|p_i|, |p_j|, 1e-3 max|p|) over the first K poles."""
+    top = 0.0
+    for k in range(K):
+        top = max(top, abs(p[k]))
+    floor = max(1e-3 * top, np.finfo(np.float64).tiny)
+    gap = np.inf
+    for i in range(K):
+        for j in range(i + 1, K):
+            gap = min(gap, abs(p[i] - p[j]) / max(abs(p[i]), abs(p[j]), floor))
+    return gap
+
+
+# ---------------------------------------------------------------------------
+# events of a residue expansion (crashctl.sweep)
+#
+# Every design's crush is a short residue expansion ``x(t) = Re sum_k R_k
+# exp(p_k t)`` (one pole of each conjugate pair, with twice its residue). The
+# events are zeros of its derivatives: the velocity's for the maximum crush,
+# the acceleration's for separation, the jerk's for the deceleration's local
+# maxima. Each is bracketed on a design-scaled grid (powers of ``exp(p h)``
+# by products) and then found by safeguarded Newton steps on the exact
+# expansion.
+
+GRID = 24          # points per bracketing scan
+NEWTON = 40        # Newton steps per event, at most
+MAX_LOBES = 256    # local maxima of the deceleration visited, at most
+N_METRICS = 7      # rows of the output, in sweep's _METRICS order
+
+
+@njit(**_JIT)
+def _value(c, p, K, t):
+    """Re sum_k c_k exp(p_k t)."""
+    s = 0.0
+    for k in range(K):
+        s += (c[k] * np.exp(p[k] * t)).real
+    return s
+
+
+@njit(**_JIT)
+def _crossing(c, p, K, t0, h, rising, limit, h_max, w, z):
+    """Bracket (lo, hi) of the first sign change of Re sum c exp(p t) after t0.
+
+    Scans GRID points of spacing h; without a sign change the next stretch
+    follows with the spacing quadrupled (at most h_max), until `limit`.
+    (NaN, NaN) when none is found.
+    """
+    start, step = t0, h
+    while True:
+        for k in range(K):
+            w[k] = c[k] * np.exp(p[k] * start)
+            z[k] = np.exp(p[k] * step)
+        prev = 0.0
+        for k in range(K):
+            prev += w[k].real
+        for j in range(1, GRID):
+            cur = 0.0
+            for k in range(K):
+                w[k] = w[k] * z[k]
+                cur += w[k].real
+            if (prev < 0.0 and cur >= 0.0) if rising else (prev > 0.0 and cur <= 0.0):
+                lo = start + (j - 1) * step
+                return lo, lo + step
+            prev = cur
+        start += (GRID - 1) * step
+        step = min(step * 4.0, h_max)
+        if not start < limit:
+            return np.nan, np.nan
+
+
+@njit(**_JIT)
+def _newton(c, c1, p, K, lo, hi):
+    """Zero of Re sum c exp(p t) in [lo, hi] (c1 = c p: its derivative), safeguarded Newton.
+
+    Started from the secant through the bracket's ends; stops when a step is
+    below 1e-14 of t or the value is within the rounding of the sum. NaN
+    when [lo, hi] holds no sign change.
+    """
+    f_lo = _value(c, p, K, lo)
+    f_hi = _value(c, p, K, hi)
+    if not ((np.sign(f_lo) != np.sign(f_hi)) or f_lo == 0.0 or f_hi == 0.0):
+        return np.nan
+    t = lo - f_lo * (hi - lo) / (f_hi - f_lo) if f_hi != f_lo else 0.5 * (lo + hi)
+    if not (lo < t < hi):
+        t = 0.5 * (lo + hi)
+    # the sum's rounding at the bracket's start (the terms only decay after it):
+    # below it Newton only dithers
+    noise = 0.0
+    for k in range(K):
+        noise += abs(c[k]) * np.exp(p[k].real * lo)
+    noise *= 64 * _EPS
+    for _ in range(NEWTON):
+        f = 0.0
+        df = 0.0
+        for k in range(K):
+            e = np.exp(p[k] * t)
+            f += (c[k] * e).real
+            df += (c1[k] * e).real
+        if np.sign(f) == np.sign(f_lo):
+            lo, f_lo = t, f
+        else:
+            hi = t
+        if abs(f) <= noise:
+            return t
+        new = t - f / df
+        if not (np.isfinite(new) and lo < new < hi):
+            new = 0.5 * (lo + hi)
+        moved = abs(new - t) > 1e-14 * abs(t)
+        wide = hi - lo > 1e-14 * abs(t)
+        t = new
+        if not (moved and wide):
+            break
+    return t
+
+
+@njit(**_JIT)
+def _design(R, p, K, v0, out, i):
+    """The metrics of one design (R, p: its K expansion terms) into out[:, i]."""
+    c = np.empty((5, K), np.complex128)
+    for k in range(K):
+        c[0, k] = R[k]
+        for o in range(1, 5):
+            c[o, k] = c[o - 1, k] * p[k]
+    w = np.empty(K, np.complex128)
+    z = np.empty(K, np.complex128)
+    scale = 0.0
+    for k in range(K):
+        scale = max(scale, abs(p[k]))
+    nonzero = np.inf
+    log_sum = 0.0
+    n_live = 0
+    max_im = 0.0
+    for k in range(K):
+        mod = abs(p[k])
+        if mod > 1e-9 * scale:
+            nonzero = min(nonzero, mod)
+            log_sum += np.log(mod)
+            n_live += 1
+        max_im = max(max_im, abs(p[k].imag))
+    # the first scan spans one period at the geometric mean of the poles' moduli,
+    # but never coarser than a sixth of the fastest oscillation's period, so
+    # the first event of an oscillating response is not stepped over
+    typical = np.exp(log_sum / n_live)
+    h_osc = np.pi / (3 * max(max_im, 1e-300))
+    h = min((2 * np.pi / typical) / (GRID - 1), h_osc)
+    limit = 60.0 / nonzero
+    for r in range(N_METRICS):
+        out[r, i] = np.nan
+
+    lo, hi = _crossing(c[1], p, K, 0.0, h, False, limit, h_osc, w, z)
+    if not np.isfinite(lo):
+        return
+    t_m = _newton(c[1], c[2], p, K, lo, hi)
+    out[1, i] = t_m
+    out[0, i] = _value(c[0], p, K, t_m)
+    if not np.isfinite(t_m):
+        return
+    lo, hi = _crossing(c[2], p, K, t_m, h, True, t_m + limit, h_osc, w, z)
+    if not np.isfinite(lo):
+        return
+    t_s = _newton(c[2], c[3], p, K, lo, hi)
+    if not np.isfinite(t_s):
+        return
+    v_r = _value(c[1], p, K, t_s)
+    out[2, i] = t_s
+    out[3, i] = v_r
+    out[4, i] = abs(v_r) / v0
+    # peak deceleration of the contact phase: at impact or at a local maximum
+    # (jerk rising through zero) before separation; every maximum is visited
+    # (an oscillation has one a period)
+    best_t = 0.0
+    best_a = _value(c[2], p, K, 0.0)
+    start = 0.0
+    hp = min(h, t_s / (GRID - 1))
+    for lobe in range(MAX_LOBES):
+        # the first maximum on the fine grid (a fast mode's early peak is short);
+        # after it, one stretch to the separation unless an oscillation asks for finer steps
+        step = hp if lobe == 0 else min(h_osc, max((t_s - start) / (GRID - 1), hp))
+        lo, hi = _crossing(c[3], p, K, start, step, True, t_s, h_osc, w, z)
+        if not (np.isfinite(lo) and lo < t_s):
+            break
+        hi = min(hi, t_s)
+        tz = _newton(c[3], c[4], p, K, lo, hi)
+        if not np.isfinite(tz):
+            break
+        az = _value(c[2], p, K, tz)
+        if az < best_a:
+            best_t, best_a = tz, az
+        start = hi
+    out[5, i] = -best_a
+    out[6, i] = best_t
+
+
+@njit(**_JIT)
+def residue_expansion(num, den, v0, R, p, K, repeated):
+    """Residues R (S, n) and poles p (S, n) of v0 N/D per row, one pole of each
+    conjugate pair (with twice its residue) and the real poles first; K (S,)
+    the count of those terms; `repeated` where the poles are nearly repeated
+    (relative gap below 1e-7: the expansion cancels there)."""
+    S = den.shape[0]
+    n = den.shape[1] - 1
+    roots = np.empty(n, np.complex128)
+    for s in range(S):
+        monic_roots(den[s], roots)
+        repeated[s] = n > 1 and relative_gap(roots, n) < 1e-7
+        k = 0
+        for i in range(n):
+            if roots[i].imag < 0:
+                continue
+            prod = 1.0 + 0j
+            for j in range(n):
+                if j != i:
+                    prod *= roots[i] - roots[j]
+            nval, _, _ = horner(num[s], roots[i])
+            # an exactly repeated root has no residue; its design is flagged above
+            R[s, k] = ((2.0 if roots[i].imag > 0 else 1.0) * v0[s] * nval / prod
+                       if prod != 0 else complex(np.nan, np.nan))
+            p[s, k] = roots[i]
+            k += 1
+        K[s] = k
+
+
+@njit(**_JIT)
+def event_metrics(R, p, K, v0, out):
+    """Metrics of designs i (R[i, :K[i]], p[i, :K[i]], impact speed v0[i]) into out[:, i].
+
+    Rows: max crush, its time, separation time, rebound velocity,
+    restitution, peak deceleration, its time (NaN where an event does not occur).
+    """
+    for i in range(R.shape[0]):
+        _design(R[i], p[i], K[i], v0[i], out, i)
+
+
+# ---------------------------------------------------------------------------
+# responses with their parameter Jacobian, Levenberg-Marquardt steps (crashctl.fitting)
+#
+# A model's crush per unit impact speed is ``x(s) = N(s) / D(s)`` with monic
+# D of distinct roots p_k, so ``x(t) = sum_k N(p_k) / D'(p_k) exp(p_k t)`` and
+# its derivatives of order o carry a factor p_k^o. With Q = N_j D - N D_j
+# (the subscript j a derivative with respect to parameter j), differentiating
+# the pole and the residue gives
+#
+#     dx^(o)/dtheta_j = sum_k (a_jok t + b_jok) exp(p_k t),
+#     a = p^o Q(p) / D'(p)^2,
+#     b = (o p^(o-1) Q(p) + p^o Q'(p)) / D'(p)^2 - p^o Q(p) D''(p) / D'(p)^3.
+
+_ANCHOR = 64  # samples between exact exponentials on a uniform grid
+
+
+@njit(**_JIT)
+def _pair_weights(p):
+    """Weights that keep one pole of each conjugate pair, doubled (the sum's real part is taken).
+
+    A pole without a conjugate partner (a real root with a rounding-size
+    imaginary part) keeps weight 1.
+    """
+    n = p.size
+    w = np.ones(n)
+    for i in range(n):
+        if p[i].imag <= 0.0 or w[i] != 1.0:
+            continue
+        for j in range(n):
+            if j != i and w[j] == 1.0 and p[j].imag < 0.0 and \
+                    abs(p[j] - np.conj(p[i])) <= 1e-10 * abs(p[i]):
+                w[i], w[j] = 2.0, 0.0
+                break
+    return w
+
+
+@njit(**_JIT)
+def fit_response(num, den, dnum, dden, t, dt, orders, cluster_tol, Y, J, status):
+    """Signals Y[s, o] = x^(orders[o])(t) and their Jacobian J[s, j, o] for each set s.
+
+    num (S, a), den (S, n+1) monic; dnum (S, P, a), dden (S, P, n+1) their
+    derivatives. dt > 0 marks a uniform grid (powers of exp(p dt), exact
+    exponentials every _ANCHOR samples). Sets whose relative pole gap is
+    below cluster_tol get status 1, sets with a non-finite coefficient status
+2; the Y, J of both are left unset.
+    """
+    S, P = dnum.shape[0], dnum.shape[1]
+    n = den.shape[1] - 1
+    O = orders.size
+    T = t.size
+    ycoef = np.empty((O, n), np.complex128)
+    acoef = np.empty((P, O, n), np.complex128)
+    bcoef = np.empty((P, O, n), np.complex128)
+    er = np.empty(T)
+    ei = np.empty(T)
+    p = np.empty(n, np.complex128)
+    for s in range(S):
+        if not (np.isfinite(num[s]).all() and np.isfinite(den[s]).all()
+                and np.isfinite(dnum[s]).all() and np.isfinite(dden[s]).all()):
+            status[s] = 2
+            continue
+        monic_roots(den[s], p)
+        if n > 1 and relative_gap(p, n) < cluster_tol:
+            status[s] = 1
+            continue
+        status[s] = 0
+        for k in range(n):
+            pk = p[k]
+            D, D1, D2 = horner(den[s], pk)
+            Nv, N1, _ = horner(num[s], pk)
+            inv = 1.0 / D1
+            po = 1.0 + 0j
+            for o in range(orders[O - 1] + 1):
+                for oi in range(O):
+                    if orders[oi] == o:
+                        ycoef[oi, k] = po * Nv * inv
+                po *= pk
+            for j in range(P):
+                Nj, Nj1, _ = horner(dnum[s, j], pk)
+                Dj, Dj1, _ = horner(dden[s, j], pk)
+                q = Nj * D - Nv * Dj
+                dq = Nj1 * D + Nj * D1 - N1 * Dj - Nv * Dj1
+                for oi in range(O):
+                    o = orders[oi]
+                    po = pk ** o
+                    dpo = o * pk ** (o - 1) if o > 0 else 0.0 + 0j
+                    acoef[j, oi, k] = po * q * inv * inv
+                    bcoef[j, oi, k] = (dpo * q + po * dq) * inv * inv - po * q * D2 * inv * inv * inv
+        Y[s] = 0.0
+        J[s] = 0.0
+        w = _pair_weights(p)
+        for k in range(n):
+            if w[k] == 0.0:
+                continue
+            pk = p[k]
+            z = np.exp(pk * dt) if dt > 0 else 0j
+            e = 0j
+            for i in range(T):
+                if dt <= 0 or i % _ANCHOR == 0:
+                    e = np.exp(pk * t[i])
+                else:
+                    e *= z
+                er[i] = w[k] * e.real
+                ei[i] = w[k] * e.imag
+            # one contiguous pass per output row (vectorisable)
+            for oi in range(O):
+                c = ycoef[oi, k]
+                row = Y[s, oi]
+                for i in range(T):
+                    row[i] += c.real * er[i] - c.imag * ei[i]
+                for j in range(P):
+                    a = acoef[j, oi, k]
+                    b = bcoef[j, oi, k]
+                    row = J[s, j, oi]
+                    for i in range(T):
+                        row[i] += (a.real * t[i] + b.real) * er[i] - (a.imag * t[i] + b.imag) * ei[i]
+
+
+@njit(**_JIT)
+def normal_equations(r, J):
+    """J J^T (S, P, P), J r (S, P) and the cost r.r (S,), inf where not finite."""
+    S, P, n = J.shape
+    A = np.empty((S, P, P))
+    g = np.empty((S, P))
+    cost = np.empty(S)
+    for s in range(S):
+        c = 0.0
+        for i in range(n):
+            c += r[s, i] * r[s, i]
+        cost[s] = c if np.isfinite(c) else np.inf
+        for p in range(P):
+            acc = 0.0
+            for i in range(n):
+                acc += J[s, p, i] * r[s, i]
+            g[s, p] = acc
+            for q in range(p + 1):
+                acc = 0.0
+                for i in range(n):
+                    acc += J[s, p, i] * J[s, q, i]
+                A[s, p, q] = acc
+                A[s, q, p] = acc
+    return A, g, cost
+
+
+@njit(**_JIT)
+def _solve(M, b):
+    """x with M x = b (Gaussian elimination, partial pivoting); NaN if M is singular."""
+    P = b.size
+    M = M.copy()
+    x = b.copy()
+    for k in range(P):
+        piv = k
+        for i in range(k + 1, P):
+            if abs(M[i, k]) > abs(M[piv, k]):
+                piv = i
+        if M[piv, k] == 0.0 or not np.isfinite(M[piv, k]):
+            x[:] = np.nan
+            return x
+        if piv != k:
+            for j in range(P):
+                M[k, j], M[piv, j] = M[piv, j], M[k, j]
+            x[k], x[piv] = x[piv], x[k]
+        for i in range(k + 1, P):
+            f = M[i, k] / M[k, k]
+            for j in range(k, P):
+                M[i, j] -= f * M[k, j]
+            x[i] -= f * x[k]
+    for k in range(P - 1, -1, -1):
+        acc = x[k]
+        for j in range(k + 1, P):
+            acc -= M[k, j] * x[j]
+        x[k] = acc / M[k, k]
+    return x
+
+
+@njit(**_JIT)
+def propose(theta, A, g, lam, lower, upper, idx):
+    """Marquardt steps of the sets idx: trial points (len(idx), P) and predicted reductions.
+
+    The damping scales the diagonal of J J^T (floored at 1e-12 of its
+    largest entry); a singular system falls back to a scaled gradient step;
+    the trial is clipped to the bounds.
+    """
+    P = theta.shape[1]
+    trial = np.empty((idx.size, P))
+    predicted = np.empty(idx.size)
+    M = np.empty((P, P))
+    diag = np.empty(P)
+    for q in range(idx.size):
+        s = idx[q]
+        top = 0.0
+        for p in range(P):
+            top = max(top, A[s, p, p])
+        for p in range(P):
+            diag[p] = max(A[s, p, p], 1e-12 * top + 1e-300)
+            for j in range(P):
+                M[p, j] = A[s, p, j]
+            M[p, p] += lam[s] * diag[p]
+        delta = _solve(M, -g[s])
+        if not np.isfinite(delta).all():
+            for p in range(P):
+                delta[p] = -g[s, p] / diag[p] / (1 + lam[s])
+        for p in range(P):
+            d = delta[p] if np.isfinite(delta[p]) else 0.0
+            trial[q, p] = min(max(theta[s, p] + d, lower[p]), upper[p])
+        red = 0.0
+        for p in range(P):
+            step_p = trial[q, p] - theta[s, p]
+            red += 2 * g[s, p] * step_p
+            for j in range(P):
+                red += step_p * A[s, p, j] * (trial[q, j] - theta[s, j])
+        predicted[q] = -red
+    return trial, predicted
+
+
+@njit(**_JIT)
+def accept(idx, trial, predicted, c_new, A_new, g_new, theta, cost, A, g, lam, nu, active, tol):
+    """Take the trials that lower the cost, update the damping (Nielsen's rule); in place.
+
+    A set stops when an accepted step gains less than `tol` of its cost,
+    when its damping exceeds 1e12 without progress, or when it no longer moves.
+    """
+    P = theta.shape[1]
+    for q in range(idx.size):
+        s = idx[q]
+        moved = 0.0
+        for p in range(P):
+            moved = max(moved, abs(trial[q, p] - theta[s, p]))
+        if np.isfinite(c_new[q]) and c_new[q] < cost[s] and moved > 0:
+            rho = (cost[s] - c_new[q]) / max(predicted[q], 1e-300)
+            gain = (cost[s] - c_new[q]) / max(cost[s], 1e-300)
+            theta[s] = trial[q]
+            cost[s] = c_new[q]
+            A[s] = A_new[q]
+            g[s] = g_new[q]
+            lam[s] = max(lam[s] * max(1.0 / 3.0, 1 - (2 * min(max(rho, 0.0), 1.0) - 1) ** 3), 1e-15)
+            nu[s] = 2.0
+            done = gain < tol
+        else:
+            lam[s] *= nu[s]
+            nu[s] *= 2.0
+            done = lam[s] > 1e12
+        if done or moved < 1e-10:
+            active[s] = False
