@@ -84,7 +84,12 @@ def _cubic(a, b, c, out):
 
 @njit(**_JIT)
 def monic_roots(den, out):
-    """Roots of the monic polynomial den (n+1,) into out (n,) complex."""
+    """Roots of the monic polynomial den (n+1,) into out (n,) complex.
+
+    Each root is exactly real or one of an exactly conjugate pair (Newton
+    steps on a real polynomial keep that symmetry), so sums over the roots
+    may keep one of each pair.
+    """
     n = den.size - 1
     zeros = 0
     while zeros < n - 1 and den[n - zeros] == 0:
@@ -403,23 +408,11 @@ _ANCHOR = 64  # samples between exact exponentials on a uniform grid
 
 
 @njit(**_JIT)
-def _pair_weights(p):
-    """Weights that keep one pole of each conjugate pair, doubled (the sum's real part is taken).
-
-    A pole without a conjugate partner (a real root with a rounding-size
-    imaginary part) keeps weight 1.
-    """
-    n = p.size
-    w = np.ones(n)
-    for i in range(n):
-        if p[i].imag <= 0.0 or w[i] != 1.0:
-            continue
-        for j in range(n):
-            if j != i and w[j] == 1.0 and p[j].imag < 0.0 and \
-                    abs(p[j] - np.conj(p[i])) <= 1e-10 * abs(p[i]):
-                w[i], w[j] = 2.0, 0.0
-                break
-    return w
+def _finite(a):
+    for x in a.flat:
+        if not np.isfinite(x):
+            return False
+    return True
 
 
 @njit(**_JIT)
@@ -430,7 +423,7 @@ def fit_response(num, den, dnum, dden, t, dt, orders, cluster_tol, Y, J, status)
     derivatives. dt > 0 marks a uniform grid (powers of exp(p dt), exact
     exponentials every _ANCHOR samples). Sets whose relative pole gap is
     below cluster_tol get status 1, sets with a non-finite coefficient status
-2; the Y, J of both are left unset.
+    2; the Y, J of both are left unset.
     """
     S, P = dnum.shape[0], dnum.shape[1]
     n = den.shape[1] - 1
@@ -441,10 +434,11 @@ def fit_response(num, den, dnum, dden, t, dt, orders, cluster_tol, Y, J, status)
     bcoef = np.empty((P, O, n), np.complex128)
     er = np.empty(T)
     ei = np.empty(T)
+    zr = np.empty(_ANCHOR)
+    zi = np.empty(_ANCHOR)
     p = np.empty(n, np.complex128)
     for s in range(S):
-        if not (np.isfinite(num[s]).all() and np.isfinite(den[s]).all()
-                and np.isfinite(dnum[s]).all() and np.isfinite(dden[s]).all()):
+        if not (_finite(num[s]) and _finite(den[s]) and _finite(dnum[s]) and _finite(dden[s])):
             status[s] = 2
             continue
         monic_roots(den[s], p)
@@ -476,20 +470,32 @@ def fit_response(num, den, dnum, dden, t, dt, orders, cluster_tol, Y, J, status)
                     bcoef[j, oi, k] = (dpo * q + po * dq) * inv * inv - po * q * D2 * inv * inv * inv
         Y[s] = 0.0
         J[s] = 0.0
-        w = _pair_weights(p)
         for k in range(n):
-            if w[k] == 0.0:
+            # the roots are exactly real or exactly conjugate: one pole of each
+            # pair, doubled, and the real part of the sum
+            if p[k].imag < 0:
                 continue
             pk = p[k]
-            z = np.exp(pk * dt) if dt > 0 else 0j
-            e = 0j
-            for i in range(T):
-                if dt <= 0 or i % _ANCHOR == 0:
-                    e = np.exp(pk * t[i])
-                else:
-                    e *= z
-                er[i] = w[k] * e.real
-                ei[i] = w[k] * e.imag
+            w = 2.0 if pk.imag > 0 else 1.0
+            if dt > 0:
+                # exp(p t) = exp(p t_b) z^j within blocks of _ANCHOR samples;
+                # the powers z^j once, so the products are independent
+                z = np.exp(pk * dt)
+                zr[0], zi[0] = 1.0, 0.0
+                zj = 1.0 + 0j
+                for j in range(1, min(_ANCHOR, T)):
+                    zj *= z
+                    zr[j], zi[j] = zj.real, zj.imag
+                for b0 in range(0, T, _ANCHOR):
+                    e = w * np.exp(pk * t[b0])
+                    for j in range(min(_ANCHOR, T - b0)):
+                        er[b0 + j] = e.real * zr[j] - e.imag * zi[j]
+                        ei[b0 + j] = e.real * zi[j] + e.imag * zr[j]
+            else:
+                for i in range(T):
+                    e = w * np.exp(pk * t[i])
+                    er[i] = e.real
+                    ei[i] = e.imag
             # one contiguous pass per output row (vectorisable)
             for oi in range(O):
                 c = ycoef[oi, k]

@@ -16,6 +16,7 @@ derivatives come from complex steps, exact to rounding. Near-repeated poles
 fall back to the state-space kernel with central differences.
 """
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -232,7 +233,8 @@ def _levenberg_marquardt(problem, theta0, max_iter=200, tol=1e-10, stride=1):
 
     Marquardt's scaled damping with Nielsen's update of the damping from the
     ratio of actual to predicted reduction; a step is accepted only where it
-    lowers the cost. Returns theta (S, p), cost (S,), iterations.
+    lowers the cost. Returns theta (S, p), cost (S,), iterations and J J^T
+    (S, p, p) at theta.
     """
     from . import _kernels as fk
 
@@ -253,7 +255,7 @@ def _levenberg_marquardt(problem, theta0, max_iter=200, tol=1e-10, stride=1):
         A_new, g_new, c_new = fk.normal_equations(r_new, J_new)
         fk.accept(idx, trial, predicted, c_new, A_new, g_new, theta, cost, A, g, lam, nu,
                   active, tol)
-    return theta, cost, it
+    return theta, cost, it, A
 
 
 # ---------------------------------------------------------------------------
@@ -269,14 +271,15 @@ def _kelvin_guess(v0, c_max, t_m, m):
     from scipy.optimize import brentq
 
     def ratio(z):
-        s = np.sqrt(1 - z * z)
-        phi = np.arctan2(s, z)
-        return np.exp(-z * phi / s) * np.sin(phi) / phi
+        # scalar math: brentq calls this some thirty times
+        s = math.sqrt(1 - z * z)
+        phi = math.atan2(s, z)
+        return math.exp(-z * phi / s) * math.sin(phi) / phi
 
-    target = np.clip(c_max / (v0 * t_m), ratio(0.98) + 1e-9, 2 / np.pi - 1e-6)
+    target = min(max(c_max / (v0 * t_m), ratio(0.98) + 1e-9), 2 / math.pi - 1e-6)
     zeta = brentq(lambda z: ratio(z) - target, 1e-6, 0.98)
-    s = np.sqrt(1 - zeta ** 2)
-    wn = np.arctan2(s, zeta) / (s * t_m)
+    s = math.sqrt(1 - zeta ** 2)
+    wn = math.atan2(s, zeta) / (s * t_m)
     return m * wn ** 2, 2 * zeta * wn * m
 
 
@@ -318,7 +321,8 @@ def _candidates(problem, test_metrics):
 
 def _pick_starts(problem, candidates, count=3):
     """The `count` best candidates by cost on a thinned time grid, distinct in log space."""
-    stride = max(1, problem.t.size // 300)
+    # a coarser thinning than the first iterations': only the ranking counts
+    stride = max(1, problem.t.size // 150)
     cost = problem.cost(candidates, stride=stride)
     order = np.argsort(cost)
     chosen = []
@@ -587,18 +591,18 @@ def fit(model, data, *, window="end", objective="crush", weights=None, initial=N
         starts = np.vstack([candidates[0], starts])
     # a few iterations from every start on a thinned record, then the leader
     # polished to convergence on every sample
-    theta, cost, it1 = _levenberg_marquardt(problem, starts, max_iter=3,
+    theta, cost, it1, _ = _levenberg_marquardt(problem, starts, max_iter=3,
                                             stride=max(1, problem.t.size // 300))
     lead = int(np.argmin(cost))
-    theta, cost, it2 = _levenberg_marquardt(problem, theta[lead:lead + 1], max_iter=300)
+    theta, cost, it2, normal = _levenberg_marquardt(problem, theta[lead:lead + 1], max_iter=300)
     iterations = it1 + it2
     best = 0
     if not np.isfinite(cost[best]):
         raise RuntimeError(f"fitting {cls.__name__} failed: no finite cost from {len(starts)} starting "
                            f"points picked among {len(candidates)} (window {start:.4f}–{stop:.4f} s, "
                            f"objective {weights})")
-    return _result(cls, problem, theta[best], kin, seg, (start, stop), rule, weights,
-                   len(candidates), iterations)
+    return _result(cls, problem, theta[best], cost[best], normal[best], kin, seg, (start, stop),
+                   rule, weights, len(candidates), iterations)
 
 
 def model_name(model):
@@ -776,16 +780,16 @@ def _initial_theta(problem, initial):
     return row
 
 
-def _result(cls, problem, theta, kin, seg, window, rule, weights, n_starts, iterations):
+def _result(cls, problem, theta, cost, normal, kin, seg, window, rule, weights, n_starts,
+            iterations):
+    """The FitResult at the optimum theta, with its cost and J J^T there."""
     params = {k: float(np.asarray(v).ravel()[0]) for k, v in problem.params(theta[None]).items()}
     params = {k: params[k] for k in cls.parameter_names()}
     model = cls(**params)
-    r, J = problem.residuals(theta[None])
-    r, J = r[0], J[0]
-    n_res, p = r.size, theta.size
-    sigma2 = float(r @ r) / max(n_res - p, 1)
+    n_res, p = problem.data.size, theta.size
+    sigma2 = float(cost) / max(n_res - p, 1)
     try:
-        cov = np.linalg.inv(J @ J.T) * sigma2
+        cov = np.linalg.inv(normal) * sigma2
         se_theta = np.sqrt(np.clip(np.diag(cov), 0, None))
     except np.linalg.LinAlgError:
         se_theta = np.full(p, np.nan)
