@@ -409,7 +409,7 @@ _ANCHOR = 64  # samples between exact exponentials on a uniform grid
 
 @njit(**_JIT)
 def _finite(a):
-    for x in a.flat:
+    for x in a.ravel():
         if not np.isfinite(x):
             return False
     return True
@@ -468,8 +468,12 @@ def fit_response(num, den, dnum, dden, t, dt, orders, cluster_tol, Y, J, status)
                     dpo = o * pk ** (o - 1) if o > 0 else 0.0 + 0j
                     acoef[j, oi, k] = po * q * inv * inv
                     bcoef[j, oi, k] = (dpo * q + po * dq) * inv * inv - po * q * D2 * inv * inv * inv
-        Y[s] = 0.0
-        J[s] = 0.0
+        for oi in range(O):
+            for i in range(T):
+                Y[s, oi, i] = 0.0
+            for j in range(P):
+                for i in range(T):
+                    J[s, j, oi, i] = 0.0
         for k in range(n):
             # the roots are exactly real or exactly conjugate: one pole of each
             # pair, doubled, and the real part of the sum
@@ -548,7 +552,8 @@ def _solve(M, b):
             if abs(M[i, k]) > abs(M[piv, k]):
                 piv = i
         if M[piv, k] == 0.0 or not np.isfinite(M[piv, k]):
-            x[:] = np.nan
+            for i in range(P):
+                x[i] = np.nan
             return x
         if piv != k:
             for j in range(P):
@@ -623,10 +628,13 @@ def accept(idx, trial, predicted, c_new, A_new, g_new, theta, cost, A, g, lam, n
         if np.isfinite(c_new[q]) and c_new[q] < cost[s] and moved > 0:
             rho = (cost[s] - c_new[q]) / max(predicted[q], 1e-300)
             gain = (cost[s] - c_new[q]) / max(cost[s], 1e-300)
-            theta[s] = trial[q]
+            # element loops: slice assignments are slow to compile
+            for p in range(P):
+                theta[s, p] = trial[q, p]
+                g[s, p] = g_new[q, p]
+                for j in range(P):
+                    A[s, p, j] = A_new[q, p, j]
             cost[s] = c_new[q]
-            A[s] = A_new[q]
-            g[s] = g_new[q]
             lam[s] = max(lam[s] * max(1.0 / 3.0, 1 - (2 * min(max(rho, 0.0), 1.0) - 1) ** 3), 1e-15)
             nu[s] = 2.0
             done = gain < tol

@@ -109,10 +109,10 @@ def _rational_response(num, den, dnum, dden, t, orders, dt=None):
     Y = np.empty((N, len(orders), t.size))
     J = np.empty((N, P, len(orders), t.size))
     status = np.empty(N, np.int8)
-    _kernels.fit_response(np.ascontiguousarray(num, float), np.ascontiguousarray(den, float),
-                         np.ascontiguousarray(dnum, float), np.ascontiguousarray(dden, float),
-                         np.ascontiguousarray(t, float), 0.0 if dt is None else float(dt),
-                         np.asarray(orders, np.int64), modal.CLUSTER_TOL, Y, J, status)
+    # writeable C arrays: one compiled signature for every caller
+    num, den, dnum, dden, t = (np.require(a, float, "CW") for a in (num, den, dnum, dden, t))
+    _kernels.fit_response(num, den, dnum, dden, t, 0.0 if dt is None else float(dt),
+                          np.asarray(orders, np.int64), modal.CLUSTER_TOL, Y, J, status)
     return Y, J, status
 
 

@@ -106,7 +106,7 @@ def sweep(model, v0, *, chunk=32768, workers=None, **parameters):
         num = np.broadcast_to(num, (den.shape[0], num.shape[-1]))
         R, p, K, fallback[sl] = _expansion(num, den, v0f[sl])
         out = np.empty((len(_METRICS), den.shape[0]))
-        _kernels.event_metrics(R, p, K, np.ascontiguousarray(v0f[sl]), out)
+        _kernels.event_metrics(R, p, K, np.require(v0f[sl], float, "CW"), out)
         results[:, sl] = out
 
     starts = range(0, n, chunk)
@@ -137,8 +137,9 @@ def _expansion(num, den, v0):
     p = np.zeros((S, n), complex)
     K = np.empty(S, np.int64)
     repeated = np.empty(S, bool)
-    _kernels.residue_expansion(np.ascontiguousarray(num, float), np.ascontiguousarray(den, float),
-                      np.ascontiguousarray(v0, float), R, p, K, repeated)
+    # writeable C arrays: one compiled signature for every caller
+    _kernels.residue_expansion(np.require(num, float, "CW"), np.require(den, float, "CW"),
+                               np.require(v0, float, "CW"), R, p, K, repeated)
     return R, p, K, repeated
 
 
