@@ -42,10 +42,20 @@ def horner(coef, x):
 
 @njit(**_JIT)
 def _polish(den, r, steps):
+    """Newton steps on den at r, each kept only if it lowers |den(r)|.
+
+    At a (nearly) repeated root both den and its derivative are rounding
+    noise, and an unchecked step would throw the root far away.
+    """
+    f, df, _ = horner(den, r)
     for _ in range(steps):
-        f, df, _ = horner(den, r)
-        if abs(df) > 0:
-            r = r - f / df
+        if abs(df) == 0:
+            break
+        new = r - f / df
+        f_new, df_new, _ = horner(den, new)
+        if not abs(f_new) < abs(f):
+            break
+        r, f, df = new, f_new, df_new
     return r
 
 
@@ -83,6 +93,61 @@ def _cubic(a, b, c, out):
 
 
 @njit(**_JIT)
+def _split_close_pairs(den, r):
+    """Re-solve close pairs of roots from the local quadratic model, in place.
+
+    The closed forms and the companion eigenvalues place two roots a
+    relative distance delta apart only to about eps / delta, and Newton
+    cannot separate them (the derivative vanishes between them). At their
+    real midpoint m the Taylor model den(m) + den'(m) x + den''(m) x^2 / 2 = 0
+    gives both, real or exactly conjugate, to the rounding of den(m); Newton
+    then polishes each. Pairs are taken closest first; a third root just as
+    close (a near-triple root) leaves its pair alone.
+    """
+    n = r.size
+    done = np.zeros(n, np.bool_)
+    for _ in range(n // 2):
+        best, bi, bj = np.inf, -1, -1
+        for i in range(n):
+            for j in range(i + 1, n):
+                if done[i] or done[j]:
+                    continue
+                g = abs(r[i] - r[j]) / max(abs(r[i]), abs(r[j]), 1e-300)
+                if g < best:
+                    best, bi, bj = g, i, j
+        if not best < 1e-3:
+            return
+        done[bi] = done[bj] = True
+        if r[bi].imag + r[bj].imag != 0:
+            continue
+        mid = 0.5 * (r[bi].real + r[bj].real)
+        # the model holds near the pair only: the other roots must be far away
+        far = np.inf
+        for o in range(n):
+            if o != bi and o != bj:
+                far = min(far, abs(r[o] - mid))
+        if not far > 1e2 * abs(r[bi] - r[bj]):
+            continue
+        f, f1, f2 = horner(den, mid + 0j)
+        A, B, C = 0.5 * f2.real, f1.real, f.real
+        if A == 0:
+            continue
+        disc = B * B - 4 * A * C
+        if disc >= 0:
+            q = -0.5 * (B + np.copysign(np.sqrt(disc), B))
+            new_i = mid + q / A + 0j
+            new_j = mid + (C / q if q != 0 else 0.0) + 0j
+        else:
+            im = np.sqrt(-disc) / (2 * abs(A))
+            re = -B / (2 * A)
+            new_i, new_j = complex(mid + re, im), complex(mid + re, -im)
+        if max(abs(new_i - mid), abs(new_j - mid)) > 0.1 * far:
+            continue
+        r[bi] = _polish(den, new_i, 2)
+        r[bj] = _polish(den, new_j, 2)
+
+
+@njit(**_JIT)
 def monic_roots(den, out):
     """Roots of the monic polynomial den (n+1,) into out (n,) complex.
 
@@ -115,6 +180,7 @@ def monic_roots(den, out):
         _cubic(den[1], den[2], den[3], out)
         for k in range(3):
             out[k] = _polish(den[:4], out[k], 2)
+        _split_close_pairs(den[:4], out)
     else:
         comp = np.zeros((m, m), np.complex128)
         for j in range(m):
@@ -123,8 +189,9 @@ def monic_roots(den, out):
             comp[j, j - 1] = 1.0
         ev = np.linalg.eigvals(comp)
         for k in range(m):
-            out[k] = _polish(den[:m + 1], ev[k], 1)
+            out[k] = _polish(den[:m + 1], ev[k], 2)
         _conjugate_pairs(out[:m])
+        _split_close_pairs(den[:m + 1], out[:m])
 
 
 @njit(**_JIT)
@@ -198,30 +265,48 @@ def _value(c, p, K, t):
 
 
 @njit(**_JIT)
-def _crossing(c, p, K, t0, h, rising, limit, h_max, w, z):
-    """Bracket (lo, hi) of the first sign change of Re sum c exp(p t) after t0.
+def _crossing(c, c1, c2, p, K, t0, h, rising, limit, h_max, w, w1, z):
+    """Bracket (lo, hi) of the first sign change of f = Re sum c exp(p t) after t0.
 
-    Scans GRID points of spacing h; without a sign change the next stretch
-    follows with the spacing quadrupled (at most h_max), until `limit`.
-    (NaN, NaN) when none is found.
+    c1 = c p and c2 = c p^2 are the coefficients of f' and f''. Scans GRID
+    points of spacing h; between two points of one sign, an extremum (f'
+    changing sign) that reaches the other sign is located by Newton on f',
+    so a brief excursion across zero is not stepped over. Without a sign
+    change the next stretch follows with the spacing quadrupled (at most
+    h_max), until `limit`. (NaN, NaN) when none is found.
     """
     start, step = t0, h
     while True:
         for k in range(K):
-            w[k] = c[k] * np.exp(p[k] * start)
+            e = np.exp(p[k] * start)
+            w[k] = c[k] * e
+            w1[k] = c1[k] * e
             z[k] = np.exp(p[k] * step)
         prev = 0.0
+        dprev = 0.0
         for k in range(K):
             prev += w[k].real
+            dprev += w1[k].real
         for j in range(1, GRID):
             cur = 0.0
+            dcur = 0.0
             for k in range(K):
                 w[k] = w[k] * z[k]
+                w1[k] = w1[k] * z[k]
                 cur += w[k].real
+                dcur += w1[k].real
+            lo = start + (j - 1) * step
             if (prev < 0.0 and cur >= 0.0) if rising else (prev > 0.0 and cur <= 0.0):
-                lo = start + (j - 1) * step
                 return lo, lo + step
-            prev = cur
+            toward = (prev < 0.0 and dprev > 0.0 and dcur < 0.0) if rising else \
+                (prev > 0.0 and dprev < 0.0 and dcur > 0.0)
+            if toward:
+                te = _newton(c1, c2, p, K, lo, lo + step)
+                if np.isfinite(te):
+                    fe = _value(c, p, K, te)
+                    if (fe >= 0.0) if rising else (fe <= 0.0):
+                        return lo, te
+            prev, dprev = cur, dcur
         start += (GRID - 1) * step
         step = min(step * 4.0, h_max)
         if not start < limit:
@@ -276,12 +361,13 @@ def _newton(c, c1, p, K, lo, hi):
 @njit(**_JIT)
 def _design(R, p, K, v0, out, i):
     """The metrics of one design (R, p: its K expansion terms) into out[:, i]."""
-    c = np.empty((5, K), np.complex128)
+    c = np.empty((6, K), np.complex128)
     for k in range(K):
         c[0, k] = R[k]
-        for o in range(1, 5):
+        for o in range(1, 6):
             c[o, k] = c[o - 1, k] * p[k]
     w = np.empty(K, np.complex128)
+    w1 = np.empty(K, np.complex128)
     z = np.empty(K, np.complex128)
     scale = 0.0
     for k in range(K):
@@ -307,7 +393,7 @@ def _design(R, p, K, v0, out, i):
     for r in range(N_METRICS):
         out[r, i] = np.nan
 
-    lo, hi = _crossing(c[1], p, K, 0.0, h, False, limit, h_osc, w, z)
+    lo, hi = _crossing(c[1], c[2], c[3], p, K, 0.0, h, False, limit, h_osc, w, w1, z)
     if not np.isfinite(lo):
         return
     t_m = _newton(c[1], c[2], p, K, lo, hi)
@@ -315,7 +401,7 @@ def _design(R, p, K, v0, out, i):
     out[0, i] = _value(c[0], p, K, t_m)
     if not np.isfinite(t_m):
         return
-    lo, hi = _crossing(c[2], p, K, t_m, h, True, t_m + limit, h_osc, w, z)
+    lo, hi = _crossing(c[2], c[3], c[4], p, K, t_m, h, True, t_m + limit, h_osc, w, w1, z)
     if not np.isfinite(lo):
         return
     t_s = _newton(c[2], c[3], p, K, lo, hi)
@@ -336,7 +422,7 @@ def _design(R, p, K, v0, out, i):
         # the first maximum on the fine grid (a fast mode's early peak is short);
         # after it, one stretch to the separation unless an oscillation asks for finer steps
         step = hp if lobe == 0 else min(h_osc, max((t_s - start) / (GRID - 1), hp))
-        lo, hi = _crossing(c[3], p, K, start, step, True, t_s, h_osc, w, z)
+        lo, hi = _crossing(c[3], c[4], c[5], p, K, start, step, True, t_s, h_osc, w, w1, z)
         if not (np.isfinite(lo) and lo < t_s):
             break
         hi = min(hi, t_s)
@@ -355,14 +441,17 @@ def _design(R, p, K, v0, out, i):
 def residue_expansion(num, den, v0, R, p, K, repeated):
     """Residues R (S, n) and poles p (S, n) of v0 N/D per row, one pole of each
     conjugate pair (with twice its residue) and the real poles first; K (S,)
-    the count of those terms; `repeated` where the poles are nearly repeated
-    (relative gap below 1e-7: the expansion cancels there)."""
+    the count of those terms; `repeated` where the expansion cancels too much
+    to be trusted to 1e-8: its terms' initial velocities sum |R_k p_k| exceed
+    1e7 times the impact speed they add up to (poles within about 1e-7 of
+    each other, or a looser cluster of three), or two poles coincide."""
     S = den.shape[0]
     n = den.shape[1] - 1
     roots = np.empty(n, np.complex128)
     for s in range(S):
         monic_roots(den[s], roots)
-        repeated[s] = n > 1 and relative_gap(roots, n) < 1e-7
+        coincide = False
+        size = 0.0
         k = 0
         for i in range(n):
             if roots[i].imag < 0:
@@ -372,12 +461,16 @@ def residue_expansion(num, den, v0, R, p, K, repeated):
                 if j != i:
                     prod *= roots[i] - roots[j]
             nval, _, _ = horner(num[s], roots[i])
-            # an exactly repeated root has no residue; its design is flagged above
-            R[s, k] = ((2.0 if roots[i].imag > 0 else 1.0) * v0[s] * nval / prod
-                       if prod != 0 else complex(np.nan, np.nan))
+            if prod != 0:
+                R[s, k] = (2.0 if roots[i].imag > 0 else 1.0) * v0[s] * nval / prod
+                size += abs(R[s, k] * roots[i])
+            else:
+                R[s, k] = complex(np.nan, np.nan)
+                coincide = True
             p[s, k] = roots[i]
             k += 1
         K[s] = k
+        repeated[s] = coincide or not size <= 1e7 * abs(v0[s])
 
 
 @njit(**_JIT)

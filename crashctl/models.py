@@ -941,10 +941,10 @@ class CrashResponse(Kinematics):
         R = self._crush_residues
         if R is not None:
             poles = self.model.poles()
-            noise = 64 * np.finfo(float).eps * float(
+            noise = 4 * np.finfo(float).eps * float(
                 np.abs(R * poles ** order * np.exp(poles * lo)).sum())
         else:
-            noise = 64 * np.finfo(float).eps * max(abs(f_lo), abs(f_hi))
+            noise = 4 * np.finfo(float).eps * max(abs(f_lo), abs(f_hi))
         for _ in range(60):
             f, df = self._exact(x, order)[0], self._exact(x, order + 1)[0]
             if abs(f) <= noise:

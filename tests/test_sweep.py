@@ -64,6 +64,19 @@ def test_sweep_reaches_three_real_root_hybrids():
     assert "three distinct real roots" in seen
 
 
+def test_a_brief_excursion_across_zero_is_not_stepped_over():
+    # a lightly damped fast mode on a slow one: the acceleration first rises
+    # through zero for only 8 ms, shorter than the scan's step
+    params = dict(m1=666.760716081662, m2=523.2991146814946, k1=1778.2794100389228, k2=1e6,
+                  c1=1000.0, c2=100.0)
+    model = cc.TwoMass(**params)
+    res = cc.sweep("two-mass", v0=2.0, **params)
+    ref = model.crash(2.0).metrics
+    assert float(res.separation_time) == pytest.approx(ref.separation_time, rel=1e-9)
+    assert 1.60 < ref.separation_time < 1.62
+    assert float(res.rebound_velocity) == pytest.approx(ref.rebound_velocity, rel=1e-6)
+
+
 def test_sweep_of_the_paper_hybrid():
     h = cc.Hybrid1.from_coefficients(-32.75, 684.60, -500.00, m=873.0)
     res = cc.sweep("hybrid1", v0=cc.kmh(35.0), **{k: np.array([v]) for k, v in h.parameters.items()})
