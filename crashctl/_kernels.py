@@ -608,6 +608,53 @@ def fit_response(num, den, dnum, dden, t, dt, orders, cluster_tol, Y, J, status)
 
 
 @njit(**_JIT)
+def fit_normal(num, den, dnum, dden, t, dt, orders, cluster_tol, gain, target, A, g, cost, status):
+    """J^T J (S, P, P), J^T r (S, P) and r.r (S,) of the residuals r = gain Y - target.
+
+    Y and its Jacobian as `fit_response` computes them, one set at a time, so
+    that neither is stored for all sets; gain (O,) and target (O, T) weight
+    each signal. Sets with status 1 or 2 (see `fit_response`) get cost inf.
+    """
+    S, P = dnum.shape[0], dnum.shape[1]
+    O = orders.size
+    T = t.size
+    Y = np.empty((1, O, T))
+    J = np.empty((1, P, O, T))
+    st = np.empty(1, np.int8)
+    r = np.empty((O, T))
+    for s in range(S):
+        fit_response(num[s:s + 1], den[s:s + 1], dnum[s:s + 1], dden[s:s + 1], t, dt, orders,
+                     cluster_tol, Y, J, st)
+        status[s] = st[0]
+        if st[0] != 0:
+            cost[s] = np.inf
+            continue
+        c = 0.0
+        for o in range(O):
+            for i in range(T):
+                r[o, i] = gain[o] * Y[0, o, i] - target[o, i]
+                c += r[o, i] * r[o, i]
+        cost[s] = c if np.isfinite(c) else np.inf
+        for p in range(P):
+            acc = 0.0
+            for o in range(O):
+                part = 0.0
+                for i in range(T):
+                    part += J[0, p, o, i] * r[o, i]
+                acc += gain[o] * part
+            g[s, p] = acc
+            for q in range(p + 1):
+                acc = 0.0
+                for o in range(O):
+                    part = 0.0
+                    for i in range(T):
+                        part += J[0, p, o, i] * J[0, q, o, i]
+                    acc += gain[o] * gain[o] * part
+                A[s, p, q] = acc
+                A[s, q, p] = acc
+
+
+@njit(**_JIT)
 def normal_equations(r, J):
     """J J^T (S, P, P), J r (S, P) and the cost r.r (S,), inf where not finite."""
     S, P, n = J.shape

@@ -149,6 +149,7 @@ class _Problem:
         self.lower, self.upper = np.array(lo), np.array(hi)
         P = len(names)
         self._steps = np.concatenate([np.zeros((1, P)), np.eye(P)]) * (1j * _STEP)
+        self._cache = {}
 
     def params(self, theta):
         """Model parameters for free log-parameters theta (..., p) (complex allowed)."""
@@ -167,11 +168,9 @@ class _Problem:
             p["m"] = self.mass * ones
         return p
 
-    def evaluate(self, theta, jacobian=True, stride=1):
-        """Model signals Y (N, O, T) and dY/dtheta (N, p, O, T) at every `stride`-th sample."""
-        theta = np.atleast_2d(theta)
-        t = self.t[::stride]
-        N, P = theta.shape
+    def _polynomials(self, theta, jacobian):
+        """num, den (N, a), (N, n+1) at theta (N, p) and their derivatives (N, p, ...)."""
+        N = theta.shape[0]
         if jacobian:
             th = theta[:, None, :] + self._steps[None]  # (N, 1+P, P)
         else:
@@ -179,9 +178,25 @@ class _Problem:
         num, den = self.cls.crash_polynomials(**self.params(th))
         dnum = num[:, 1:].imag / _STEP if jacobian else np.zeros((N, 0, num.shape[-1]))
         dden = den[:, 1:].imag / _STEP if jacobian else np.zeros((N, 0, den.shape[-1]))
-        num, den = num[:, 0].real, den[:, 0].real
-        Y, J, status = _rational_response(num, den, dnum, dden, t, self.orders,
-                                          dt=None if self.dt is None else self.dt * stride)
+        # C arrays: one compiled signature of the kernels
+        return (np.ascontiguousarray(num[:, 0].real), np.ascontiguousarray(den[:, 0].real),
+                dnum, dden)
+
+    def _thinned(self, stride):
+        """Times, their step (None if not uniform) and the weighted data at every `stride`-th sample."""
+        cached = self._cache.get(stride)
+        if cached is None:
+            t = np.ascontiguousarray(self.t[::stride])
+            target = np.ascontiguousarray(self.data[:, ::stride] * self.scale[:, None])
+            cached = self._cache[stride] = (t, None if self.dt is None else self.dt * stride, target)
+        return cached
+
+    def evaluate(self, theta, jacobian=True, stride=1):
+        """Model signals Y (N, O, T) and dY/dtheta (N, p, O, T) at every `stride`-th sample."""
+        theta = np.atleast_2d(theta)
+        t, dt, _ = self._thinned(stride)
+        num, den, dnum, dden = self._polynomials(theta, jacobian)
+        Y, J, status = _rational_response(num, den, dnum, dden, t, self.orders, dt=dt)
         if status.any():
             clustered = np.flatnonzero(status == 1)
             if clustered.size:
@@ -191,6 +206,32 @@ class _Problem:
             # a step that overflowed: infinite cost, so it is never taken
             Y[status == 2] = np.inf
         return self.v0 * Y, self.v0 * J
+
+    def normal(self, theta, jacobian=True, stride=1):
+        """J^T J (N, p, p), J^T r (N, p) and the cost r.r (N,) of the weighted residuals.
+
+        The same quantities as from `residuals`, without storing the
+        signals: one compiled pass per parameter set.
+        """
+        from . import _kernels
+
+        theta = np.atleast_2d(theta)
+        N = theta.shape[0]
+        t, dt, target = self._thinned(stride)
+        num, den, dnum, dden = self._polynomials(theta, jacobian)
+        P = dnum.shape[1]
+        A, g = np.zeros((N, P, P)), np.zeros((N, P))
+        cost, status = np.empty(N), np.empty(N, np.int8)
+        _kernels.fit_normal(num, den, dnum, dden, t, 0.0 if dt is None else dt,
+                            np.asarray(self.orders, np.int64), modal.CLUSTER_TOL,
+                            self.v0 * self.scale, target, A, g, cost, status)
+        clustered = np.flatnonzero(status == 1)
+        if clustered.size:
+            r, J = self.residuals(theta[clustered], jacobian, stride)
+            if not jacobian:
+                J = np.zeros((clustered.size, 0, r.shape[1]))
+            A[clustered], g[clustered], cost[clustered] = _kernels.normal_equations(r, J)
+        return A, g, cost
 
     def _state_space(self, theta, jacobian, t):
         """Exact state-space kernel; central differences for the Jacobian."""
@@ -215,17 +256,14 @@ class _Problem:
         """Weighted residuals (N, n) and their Jacobian (N, p, n)."""
         Y, J = self.evaluate(theta, jacobian, stride)
         s = self.scale[None, :, None]
-        r = ((Y - self.data[None, :, ::stride]) * s).reshape(Y.shape[0], -1)
+        r = (Y * s - self._thinned(stride)[2][None]).reshape(Y.shape[0], -1)
         if not jacobian:
             return r, None
         Jr = (J * s[:, None]).reshape(J.shape[0], J.shape[1], -1)
         return r, Jr
 
     def cost(self, theta, stride=1):
-        r, _ = self.residuals(theta, jacobian=False, stride=stride)
-        with np.errstate(over="ignore", invalid="ignore"):
-            c = np.einsum("sn,sn->s", r, r)
-        return np.where(np.isfinite(c), c, np.inf)
+        return self.normal(theta, jacobian=False, stride=stride)[2]
 
 
 def _levenberg_marquardt(problem, theta0, max_iter=200, tol=1e-10, stride=1):
@@ -240,8 +278,7 @@ def _levenberg_marquardt(problem, theta0, max_iter=200, tol=1e-10, stride=1):
 
     theta = np.clip(np.array(theta0, dtype=float), problem.lower, problem.upper)
     S, P = theta.shape
-    r, J = problem.residuals(theta, stride=stride)
-    A, g, cost = fk.normal_equations(r, J)
+    A, g, cost = problem.normal(theta, stride=stride)
     lam = np.full(S, 1e-3)
     nu = np.full(S, 2.0)
     active = np.isfinite(cost)
@@ -251,8 +288,7 @@ def _levenberg_marquardt(problem, theta0, max_iter=200, tol=1e-10, stride=1):
         if idx.size == 0:
             break
         trial, predicted = fk.propose(theta, A, g, lam, problem.lower, problem.upper, idx)
-        r_new, J_new = problem.residuals(trial, stride=stride)
-        A_new, g_new, c_new = fk.normal_equations(r_new, J_new)
+        A_new, g_new, c_new = problem.normal(trial, stride=stride)
         fk.accept(idx, trial, predicted, c_new, A_new, g_new, theta, cost, A, g, lam, nu,
                   active, tol)
     return theta, cost, it, A

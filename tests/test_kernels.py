@@ -186,3 +186,41 @@ def test_model_metrics_satisfy_their_defining_equations(model, v0):
         assert abs(a) <= 1e-8 * ours["peak_deceleration"]
         assert ours["rebound_velocity"] == pytest.approx(v, rel=1e-8, abs=1e-10 * v0)
         assert ours["separation_time"] == pytest.approx(ref.separation_time, rel=1e-4)
+
+
+@pytest.mark.parametrize("cls", [cc.SpringMass, cc.Kelvin, cc.Maxwell, cc.Hybrid1, cc.Hybrid2,
+                                 cc.TwoMass])
+def test_fused_normal_equations_match_the_stored_residuals(cls):
+    """Problem.normal (one compiled pass per set) against residuals + normal_equations,
+    on a thinned record, with two objectives, including a near-repeated-pole set
+    (state-space fallback) and an overflowing one."""
+    kin = cc.Kelvin(k=5e5, c=2.5e4, m=1400.0).crash(14.0)
+    rng = np.random.default_rng(5)
+    for weights in ({"crush": 1.0}, {"crush": 1.0, "velocity": 0.5, "acceleration": 0.2}):
+        problem = fitting._Problem(cls, kin, 14.0, 1400.0, weights)
+        theta = np.log(10 ** rng.uniform(3, 6, (4, len(problem.names))))
+        theta[3] = 800.0  # exp overflows
+        for stride in (1, 7):
+            with np.errstate(over="ignore", invalid="ignore"):
+                A, g, cost = problem.normal(theta, stride=stride)
+            r, J = problem.residuals(theta[:3], stride=stride)
+            A0, g0, c0 = _kernels.normal_equations(r, J)
+            np.testing.assert_allclose(cost[:3], c0, rtol=1e-10)
+            np.testing.assert_allclose(g[:3], g0, rtol=1e-8, atol=1e-10 * np.abs(g0).max())
+            np.testing.assert_allclose(A[:3], A0, rtol=1e-8, atol=1e-10 * np.abs(A0).max())
+            assert cost[3] == np.inf
+            np.testing.assert_allclose(problem.cost(theta[:3], stride=stride), c0, rtol=1e-10)
+
+
+def test_fused_normal_equations_fall_back_for_repeated_poles():
+    # a critically damped Kelvin model: a double pole, fitted through the state-space kernel
+    kin = cc.Kelvin(k=4e5, c=2e4, m=1000.0).crash(10.0)
+    problem = fitting._Problem(cc.Kelvin, kin, 10.0, 1000.0, {"crush": 1.0})
+    k = 4e5
+    theta = np.log([[k, 2 * np.sqrt(k * 1000.0)]])
+    A, g, cost = problem.normal(theta)
+    r, J = problem.residuals(theta)
+    A0, g0, c0 = _kernels.normal_equations(r, J)
+    assert np.isfinite(cost).all()
+    np.testing.assert_allclose(cost, c0, rtol=1e-12)
+    np.testing.assert_allclose(A, A0, rtol=1e-12)
