@@ -509,6 +509,95 @@ def _finite(a):
 
 
 @njit(**_JIT)
+def _scratch(n, P, O, T):
+    return (np.empty((O, n), np.complex128), np.empty((P, O, n), np.complex128),
+            np.empty((P, O, n), np.complex128), np.empty(T), np.empty(T), np.empty(_ANCHOR),
+            np.empty(_ANCHOR), np.empty(n, np.complex128))
+
+
+@njit(**_JIT)
+def _set_response(num, den, dnum, dden, t, dt, orders, cluster_tol, Y, J, slot, scratch):
+    """Y[slot], J[slot] of one parameter set (see `fit_response`); returns its status."""
+    ycoef, acoef, bcoef, er, ei, zr, zi, p = scratch
+    n = den.size - 1
+    P = dnum.shape[0]
+    O = orders.size
+    T = t.size
+    if not (_finite(num) and _finite(den) and _finite(dnum) and _finite(dden)):
+        return 2
+    monic_roots(den, p)
+    if n > 1 and relative_gap(p, n) < cluster_tol:
+        return 1
+    for k in range(n):
+        pk = p[k]
+        D, D1, D2 = horner(den, pk)
+        Nv, N1, _ = horner(num, pk)
+        inv = 1.0 / D1
+        po = 1.0 + 0j
+        for o in range(orders[O - 1] + 1):
+            for oi in range(O):
+                if orders[oi] == o:
+                    ycoef[oi, k] = po * Nv * inv
+            po *= pk
+        for j in range(P):
+            Nj, Nj1, _ = horner(dnum[j], pk)
+            Dj, Dj1, _ = horner(dden[j], pk)
+            q = Nj * D - Nv * Dj
+            dq = Nj1 * D + Nj * D1 - N1 * Dj - Nv * Dj1
+            for oi in range(O):
+                o = orders[oi]
+                po = pk ** o
+                dpo = o * pk ** (o - 1) if o > 0 else 0.0 + 0j
+                acoef[j, oi, k] = po * q * inv * inv
+                bcoef[j, oi, k] = (dpo * q + po * dq) * inv * inv - po * q * D2 * inv * inv * inv
+    for oi in range(O):
+        for i in range(T):
+            Y[slot, oi, i] = 0.0
+        for j in range(P):
+            for i in range(T):
+                J[slot, j, oi, i] = 0.0
+    for k in range(n):
+        # the roots are exactly real or exactly conjugate: one pole of each
+        # pair, doubled, and the real part of the sum
+        if p[k].imag < 0:
+            continue
+        pk = p[k]
+        w = 2.0 if pk.imag > 0 else 1.0
+        if dt > 0:
+            # exp(p t) = exp(p t_b) z^j within blocks of _ANCHOR samples;
+            # the powers z^j once, so the products are independent
+            z = np.exp(pk * dt)
+            zr[0], zi[0] = 1.0, 0.0
+            zj = 1.0 + 0j
+            for j in range(1, min(_ANCHOR, T)):
+                zj *= z
+                zr[j], zi[j] = zj.real, zj.imag
+            for b0 in range(0, T, _ANCHOR):
+                e = w * np.exp(pk * t[b0])
+                for j in range(min(_ANCHOR, T - b0)):
+                    er[b0 + j] = e.real * zr[j] - e.imag * zi[j]
+                    ei[b0 + j] = e.real * zi[j] + e.imag * zr[j]
+        else:
+            for i in range(T):
+                e = w * np.exp(pk * t[i])
+                er[i] = e.real
+                ei[i] = e.imag
+        # one contiguous pass per output row (vectorisable)
+        for oi in range(O):
+            c = ycoef[oi, k]
+            row = Y[slot, oi]
+            for i in range(T):
+                row[i] += c.real * er[i] - c.imag * ei[i]
+            for j in range(P):
+                a = acoef[j, oi, k]
+                b = bcoef[j, oi, k]
+                row = J[slot, j, oi]
+                for i in range(T):
+                    row[i] += (a.real * t[i] + b.real) * er[i] - (a.imag * t[i] + b.imag) * ei[i]
+    return 0
+
+
+@njit(**_JIT)
 def fit_response(num, den, dnum, dden, t, dt, orders, cluster_tol, Y, J, status):
     """Signals Y[s, o] = x^(orders[o])(t) and their Jacobian J[s, j, o] for each set s.
 
@@ -518,93 +607,10 @@ def fit_response(num, den, dnum, dden, t, dt, orders, cluster_tol, Y, J, status)
     below cluster_tol get status 1, sets with a non-finite coefficient status
     2; the Y, J of both are left unset.
     """
-    S, P = dnum.shape[0], dnum.shape[1]
-    n = den.shape[1] - 1
-    O = orders.size
-    T = t.size
-    ycoef = np.empty((O, n), np.complex128)
-    acoef = np.empty((P, O, n), np.complex128)
-    bcoef = np.empty((P, O, n), np.complex128)
-    er = np.empty(T)
-    ei = np.empty(T)
-    zr = np.empty(_ANCHOR)
-    zi = np.empty(_ANCHOR)
-    p = np.empty(n, np.complex128)
-    for s in range(S):
-        if not (_finite(num[s]) and _finite(den[s]) and _finite(dnum[s]) and _finite(dden[s])):
-            status[s] = 2
-            continue
-        monic_roots(den[s], p)
-        if n > 1 and relative_gap(p, n) < cluster_tol:
-            status[s] = 1
-            continue
-        status[s] = 0
-        for k in range(n):
-            pk = p[k]
-            D, D1, D2 = horner(den[s], pk)
-            Nv, N1, _ = horner(num[s], pk)
-            inv = 1.0 / D1
-            po = 1.0 + 0j
-            for o in range(orders[O - 1] + 1):
-                for oi in range(O):
-                    if orders[oi] == o:
-                        ycoef[oi, k] = po * Nv * inv
-                po *= pk
-            for j in range(P):
-                Nj, Nj1, _ = horner(dnum[s, j], pk)
-                Dj, Dj1, _ = horner(dden[s, j], pk)
-                q = Nj * D - Nv * Dj
-                dq = Nj1 * D + Nj * D1 - N1 * Dj - Nv * Dj1
-                for oi in range(O):
-                    o = orders[oi]
-                    po = pk ** o
-                    dpo = o * pk ** (o - 1) if o > 0 else 0.0 + 0j
-                    acoef[j, oi, k] = po * q * inv * inv
-                    bcoef[j, oi, k] = (dpo * q + po * dq) * inv * inv - po * q * D2 * inv * inv * inv
-        for oi in range(O):
-            for i in range(T):
-                Y[s, oi, i] = 0.0
-            for j in range(P):
-                for i in range(T):
-                    J[s, j, oi, i] = 0.0
-        for k in range(n):
-            # the roots are exactly real or exactly conjugate: one pole of each
-            # pair, doubled, and the real part of the sum
-            if p[k].imag < 0:
-                continue
-            pk = p[k]
-            w = 2.0 if pk.imag > 0 else 1.0
-            if dt > 0:
-                # exp(p t) = exp(p t_b) z^j within blocks of _ANCHOR samples;
-                # the powers z^j once, so the products are independent
-                z = np.exp(pk * dt)
-                zr[0], zi[0] = 1.0, 0.0
-                zj = 1.0 + 0j
-                for j in range(1, min(_ANCHOR, T)):
-                    zj *= z
-                    zr[j], zi[j] = zj.real, zj.imag
-                for b0 in range(0, T, _ANCHOR):
-                    e = w * np.exp(pk * t[b0])
-                    for j in range(min(_ANCHOR, T - b0)):
-                        er[b0 + j] = e.real * zr[j] - e.imag * zi[j]
-                        ei[b0 + j] = e.real * zi[j] + e.imag * zr[j]
-            else:
-                for i in range(T):
-                    e = w * np.exp(pk * t[i])
-                    er[i] = e.real
-                    ei[i] = e.imag
-            # one contiguous pass per output row (vectorisable)
-            for oi in range(O):
-                c = ycoef[oi, k]
-                row = Y[s, oi]
-                for i in range(T):
-                    row[i] += c.real * er[i] - c.imag * ei[i]
-                for j in range(P):
-                    a = acoef[j, oi, k]
-                    b = bcoef[j, oi, k]
-                    row = J[s, j, oi]
-                    for i in range(T):
-                        row[i] += (a.real * t[i] + b.real) * er[i] - (a.imag * t[i] + b.imag) * ei[i]
+    scratch = _scratch(den.shape[1] - 1, dnum.shape[1], orders.size, t.size)
+    for s in range(den.shape[0]):
+        status[s] = _set_response(num[s], den[s], dnum[s], dden[s], t, dt, orders, cluster_tol,
+                                  Y, J, s, scratch)
 
 
 @njit(**_JIT)
@@ -620,13 +626,12 @@ def fit_normal(num, den, dnum, dden, t, dt, orders, cluster_tol, gain, target, A
     T = t.size
     Y = np.empty((1, O, T))
     J = np.empty((1, P, O, T))
-    st = np.empty(1, np.int8)
     r = np.empty((O, T))
+    scratch = _scratch(den.shape[1] - 1, P, O, T)
     for s in range(S):
-        fit_response(num[s:s + 1], den[s:s + 1], dnum[s:s + 1], dden[s:s + 1], t, dt, orders,
-                     cluster_tol, Y, J, st)
-        status[s] = st[0]
-        if st[0] != 0:
+        status[s] = _set_response(num[s], den[s], dnum[s], dden[s], t, dt, orders, cluster_tol,
+                                  Y, J, 0, scratch)
+        if status[s] != 0:
             cost[s] = np.inf
             continue
         c = 0.0
