@@ -7,8 +7,9 @@ physically realizable (positive springs, dampers and masses) by
 construction.
 
 The search is a Levenberg–Marquardt iteration run on several starting
-points at once: each iteration evaluates every start's residuals and
-Jacobian in one vectorised call. The Jacobian is analytic: with the crush
+points at once: each iteration evaluates every start's cost, gradient and
+Gauss–Newton matrix in one compiled call (`crashctl._kernels`), without
+storing the residuals. The Jacobian is analytic: with the crush
 ``X(s) = v0 N(s)/D(s)`` of the model, its derivative with respect to a
 parameter is ``v0 (N' D - N D') / D²``, whose inverse Laplace transform is
 ``sum_i (a_i t + b_i) exp(p_i t)`` over the poles; the polynomial
@@ -92,7 +93,7 @@ def goodness_of_fit(y, yhat, p):
 
 
 # ---------------------------------------------------------------------------
-# the vectorised residual/Jacobian kernel
+# the residual/Jacobian kernel
 
 def _rational_response(num, den, dnum, dden, t, orders, dt=None):
     """Derivatives `orders` of x(t) (per unit v0) and their parameter Jacobian.
