@@ -359,16 +359,16 @@ def _newton(c, c1, p, K, lo, hi):
 
 
 @njit(**_JIT)
-def _design(R, p, K, v0, out, i):
-    """The metrics of one design (R, p: its K expansion terms) into out[:, i]."""
-    c = np.empty((6, K), np.complex128)
+def _design(R, p, K, v0, out, i, c, w, w1, z):
+    """The metrics of one design (R, p: its K expansion terms) into out[:, i].
+
+    c (6, >= K) receives the coefficients of the derivatives; w, w1, z are
+    work arrays of the scans.
+    """
     for k in range(K):
         c[0, k] = R[k]
         for o in range(1, 6):
             c[o, k] = c[o - 1, k] * p[k]
-    w = np.empty(K, np.complex128)
-    w1 = np.empty(K, np.complex128)
-    z = np.empty(K, np.complex128)
     scale = 0.0
     for k in range(K):
         scale = max(scale, abs(p[k]))
@@ -480,8 +480,13 @@ def event_metrics(R, p, K, v0, out):
     Rows: max crush, its time, separation time, rebound velocity,
     restitution, peak deceleration, its time (NaN where an event does not occur).
     """
+    n = R.shape[1]
+    c = np.empty((6, n), np.complex128)
+    w = np.empty(n, np.complex128)
+    w1 = np.empty(n, np.complex128)
+    z = np.empty(n, np.complex128)
     for i in range(R.shape[0]):
-        _design(R[i], p[i], K[i], v0[i], out, i)
+        _design(R[i], p[i], K[i], v0[i], out, i, c, w, w1, z)
 
 
 # ---------------------------------------------------------------------------

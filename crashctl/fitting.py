@@ -206,6 +206,7 @@ class _Problem:
                     J[clustered] = Jc
             # a step that overflowed: infinite cost, so it is never taken
             Y[status == 2] = np.inf
+            J[status == 2] = 0.0
         return self.v0 * Y, self.v0 * J
 
     def normal(self, theta, jacobian=True, stride=1):
@@ -275,7 +276,7 @@ def _levenberg_marquardt(problem, theta0, max_iter=200, tol=1e-10, stride=1):
     lowers the cost. Returns theta (S, p), cost (S,), iterations and J J^T
     (S, p, p) at theta.
     """
-    from . import _kernels as fk
+    from . import _kernels
 
     theta = np.clip(np.array(theta0, dtype=float), problem.lower, problem.upper)
     S, P = theta.shape
@@ -288,10 +289,10 @@ def _levenberg_marquardt(problem, theta0, max_iter=200, tol=1e-10, stride=1):
         idx = np.flatnonzero(active)
         if idx.size == 0:
             break
-        trial, predicted = fk.propose(theta, A, g, lam, problem.lower, problem.upper, idx)
+        trial, predicted = _kernels.propose(theta, A, g, lam, problem.lower, problem.upper, idx)
         A_new, g_new, c_new = problem.normal(trial, stride=stride)
-        fk.accept(idx, trial, predicted, c_new, A_new, g_new, theta, cost, A, g, lam, nu,
-                  active, tol)
+        _kernels.accept(idx, trial, predicted, c_new, A_new, g_new, theta, cost, A, g, lam, nu,
+                        active, tol)
     return theta, cost, it, A
 
 
@@ -629,7 +630,7 @@ def fit(model, data, *, window="end", objective="crush", weights=None, initial=N
     # a few iterations from every start on a thinned record, then the leader
     # polished to convergence on every sample
     theta, cost, it1, _ = _levenberg_marquardt(problem, starts, max_iter=3,
-                                            stride=max(1, problem.t.size // 300))
+                                               stride=max(1, problem.t.size // 300))
     lead = int(np.argmin(cost))
     theta, cost, it2, normal = _levenberg_marquardt(problem, theta[lead:lead + 1], max_iter=300)
     iterations = it1 + it2

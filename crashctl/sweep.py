@@ -66,7 +66,7 @@ def sweep(model, v0, *, chunk=32768, workers=None, **parameters):
     v0 : float or array_like
         Impact speed(s) [m/s], broadcast with the parameters.
     chunk : int, optional
-        Designs per chunk (bounds the memory: about 2 kB per design).
+        Designs per chunk (bounds the working memory: a few hundred bytes per design).
     workers : int, optional
         Threads (default: one per core, at most 4).
     **parameters : array_like
@@ -129,7 +129,7 @@ def sweep(model, v0, *, chunk=32768, workers=None, **parameters):
 def _expansion(num, den, v0):
     """Residues and poles of v0 N/D, one pole of each conjugate pair (twice its
     residue) first in each row: R, p (P, n), the count K (P,) of kept terms and
-    the rows whose poles nearly repeat."""
+    the rows whose expansion cancels too much to be trusted (nearly repeated poles)."""
     from . import _kernels
 
     S, n = den.shape[0], den.shape[1] - 1
