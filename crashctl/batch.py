@@ -112,8 +112,21 @@ class BatchResult:
         return str(path)
 
 
+def _is_results_table(path):
+    """Whether a CSV file is a results table a batch wrote (its first columns are ours)."""
+    try:
+        with open(path, newline="") as fh:
+            return fh.readline().startswith("test,model,status,error")
+    except (OSError, UnicodeDecodeError):
+        return False
+
+
 def _expand(items):
-    """Files from folders: every NHTSA spec, ISO-MME test, CSV table or zip inside."""
+    """Files from folders: every NHTSA spec, ISO-MME test, CSV table or zip inside.
+
+    A results table written by a batch (e.g. ``--out`` inside the folder) is
+    not a test and is skipped.
+    """
     out = []
     for item in items:
         if isinstance(item, (str, os.PathLike)) and Path(item).is_dir():
@@ -123,7 +136,8 @@ def _expand(items):
                 out.append(folder)  # a single test folder
                 continue
             found = sorted(p for p in folder.iterdir()
-                           if p.suffix.lower() in (".csv", ".zip", ".ev5", ".mme")
+                           if (p.suffix.lower() in (".zip", ".ev5", ".mme")
+                               or (p.suffix.lower() == ".csv" and not _is_results_table(p)))
                            or (p.is_dir() and (any(p.glob("*.EV5")) or any(p.glob("*.mme")))))
             out += found
         else:
@@ -139,7 +153,8 @@ def fit_many(tests, model="hybrid1", *, executor=None, progress=None, read_optio
     ----------
     tests : iterable of path, Pulse or Kinematics
         Files or folders (a folder of tests is expanded: each NHTSA or ISO-MME
-        test folder, .EV5, .mme, .zip or .csv inside) or prepared data.
+        test folder, .EV5, .mme, .zip or .csv inside, except results tables a
+        batch wrote) or prepared data.
     model : str or model class, default 'hybrid1'
     executor : concurrent.futures.Executor, optional
         Where the fits run. Default: a process pool with one worker per core.

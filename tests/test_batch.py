@@ -38,6 +38,20 @@ def test_fit_many_with_a_process_pool(folder):
     assert len(res.failures) == 1
 
 
+def test_a_results_table_in_the_folder_is_not_taken_for_a_test(tmp_path):
+    truth = cc.Kelvin(k=3e5, c=2.5e4, m=1500.0)
+    r = truth.crash(15.0, t=np.arange(0.0, 0.25, 1e-4))
+    np.savetxt(tmp_path / "kelvin.csv", np.column_stack([r.time, r.acceleration / cc.G0]),
+               delimiter=",", header="time,acceleration", comments="")
+    options = dict(model="kelvin", prepare_options={"v0": 15.0, "mass": 1500.0, "cfc": None},
+                   progress=False, executor=ThreadPoolExecutor(1))
+    first = cc.fit_many([tmp_path], **options)
+    first.to_csv(tmp_path / "results.csv")
+    again = cc.fit_many([tmp_path], **options)
+    assert [row["test"] for row in again.rows] == [str(tmp_path / "kelvin.csv")]
+    assert again.rows[0]["status"] == "ok"
+
+
 def test_rows_match_single_fits_and_keep_input_order():
     pulse = datasets.nhtsa_10146()
     others = [datasets.nhtsa_10146(ch) for ch in (94, 99)]
