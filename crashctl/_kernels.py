@@ -105,19 +105,19 @@ def _split_close_pairs(den, r):
     close (a near-triple root) leaves its pair alone.
     """
     n = r.size
-    done = np.zeros(n, np.bool_)
+    done = 0  # bit mask of the roots already paired
     for _ in range(n // 2):
         best, bi, bj = np.inf, -1, -1
         for i in range(n):
             for j in range(i + 1, n):
-                if done[i] or done[j]:
+                if (done >> i) & 1 or (done >> j) & 1:
                     continue
                 g = abs(r[i] - r[j]) / max(abs(r[i]), abs(r[j]), 1e-300)
                 if g < best:
                     best, bi, bj = g, i, j
         if not best < 1e-3:
             return
-        done[bi] = done[bj] = True
+        done |= (1 << bi) | (1 << bj)
         if r[bi].imag + r[bj].imag != 0:
             continue
         mid = 0.5 * (r[bi].real + r[bj].real)
@@ -507,8 +507,18 @@ _ANCHOR = 64  # samples between exact exponentials on a uniform grid
 
 @njit(**_JIT)
 def _finite(a):
-    for x in a.ravel():
-        if not np.isfinite(x):
+    """Whether every entry of the 1-d array a is finite."""
+    for i in range(a.size):
+        if not np.isfinite(a[i]):
+            return False
+    return True
+
+
+@njit(**_JIT)
+def _finite2(a):
+    """Whether every entry of the 2-d array a is finite."""
+    for i in range(a.shape[0]):
+        if not _finite(a[i]):
             return False
     return True
 
@@ -528,7 +538,7 @@ def _set_response(num, den, dnum, dden, t, dt, orders, cluster_tol, Y, J, slot, 
     P = dnum.shape[0]
     O = orders.size
     T = t.size
-    if not (_finite(num) and _finite(den) and _finite(dnum) and _finite(dden)):
+    if not (_finite(num) and _finite(den) and _finite2(dnum) and _finite2(dden)):
         return 2
     monic_roots(den, p)
     if n > 1 and relative_gap(p, n) < cluster_tol:

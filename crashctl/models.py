@@ -56,7 +56,12 @@ class CrashModel:
     @classmethod
     def parameter_names(cls):
         """Names of the physical parameters, in constructor order."""
-        return tuple(f.name for f in dataclasses.fields(cls))
+        # looked up in the class's own namespace: a subclass has its own fields
+        names = cls.__dict__.get("_parameter_names")
+        if names is None:
+            names = tuple(f.name for f in dataclasses.fields(cls))
+            cls._parameter_names = names
+        return names
 
     @property
     def parameters(self):
@@ -100,7 +105,11 @@ class CrashModel:
         """
         p = {k: np.asarray(params[k]) for k in cls.parameter_names()}
         num, den = cls._polynomials(p)
-        both = np.stack(np.broadcast_arrays(*num, *den), axis=-1)
+        coefs = [np.asarray(c) for c in (*num, *den)]
+        both = np.empty(np.broadcast_shapes(*(c.shape for c in coefs)) + (len(coefs),),
+                        np.result_type(*coefs))
+        for i, c in enumerate(coefs):
+            both[..., i] = c
         return both[..., :len(num)], both[..., len(num):]
 
     @classmethod
