@@ -532,7 +532,7 @@ def _scratch(n, P, O, T):
 
 @njit(**_JIT)
 def _set_response(num, den, dnum, dden, t, dt, orders, cluster_tol, Y, J, slot, scratch):
-    """Y[slot], J[slot] of one parameter set (see `fit_response`); returns its status."""
+    """Y[slot], J[slot] of one parameter set (see `fit_normal`); returns its status."""
     ycoef, acoef, bcoef, er, ei, zr, zi, p = scratch
     n = den.size - 1
     P = dnum.shape[0]
@@ -613,46 +613,37 @@ def _set_response(num, den, dnum, dden, t, dt, orders, cluster_tol, Y, J, slot, 
 
 
 @njit(**_JIT)
-def fit_response(num, den, dnum, dden, t, dt, orders, cluster_tol, Y, J, status):
-    """Signals Y[s, o] = x^(orders[o])(t) and their Jacobian J[s, j, o] for each set s.
+def fit_normal(num, den, dnum, dden, t, dt, orders, cluster_tol, gain, target, A, g, cost, status,
+               Y, J, store):
+    """Signals, Jacobian and normal equations of the residuals r = gain Y - target.
 
-    num (S, a), den (S, n+1) monic; dnum (S, P, a), dden (S, P, n+1) their
-    derivatives. dt > 0 marks a uniform grid (powers of exp(p dt), exact
-    exponentials every _ANCHOR samples). Sets whose relative pole gap is
-    below cluster_tol get status 1, sets with a non-finite coefficient status
-    2; the Y, J of both are left unset.
-    """
-    scratch = _scratch(den.shape[1] - 1, dnum.shape[1], orders.size, t.size)
-    for s in range(den.shape[0]):
-        status[s] = _set_response(num[s], den[s], dnum[s], dden[s], t, dt, orders, cluster_tol,
-                                  Y, J, s, scratch)
-
-
-@njit(**_JIT)
-def fit_normal(num, den, dnum, dden, t, dt, orders, cluster_tol, gain, target, A, g, cost, status):
-    """J^T J (S, P, P), J^T r (S, P) and r.r (S,) of the residuals r = gain Y - target.
-
-    Y and its Jacobian as `fit_response` computes them, one set at a time, so
-    that neither is stored for all sets; gain (O,) and target (O, T) weight
-    each signal. Sets with status 1 or 2 (see `fit_response`) get cost inf.
+    For each parameter set s: num (S, a), den (S, n+1) monic, dnum (S, P, a),
+    dden (S, P, n+1) their derivatives. The signals Y[s, o] = x^(orders[o])(t)
+    (per unit v0) and their Jacobian J[s, j, o] go to Y, J (S, O, T),
+    (S, P, O, T) when `store`; otherwise Y, J hold one set (1, ...) and are
+    overwritten set by set. gain (O,) and target (O, T) weight each signal;
+    A (S, P, P) = J_r^T J_r, g (S, P) = J_r^T r, cost (S,) = r.r. dt > 0
+    marks a uniform grid (powers of exp(p dt), exact exponentials every
+    _ANCHOR samples). Status 1: the relative pole gap is below cluster_tol;
+    status 2: a coefficient is not finite; for both Y, J, A and g are not
+    set and the cost is inf.
     """
     S, P = dnum.shape[0], dnum.shape[1]
     O = orders.size
     T = t.size
-    Y = np.empty((1, O, T))
-    J = np.empty((1, P, O, T))
     r = np.empty((O, T))
     scratch = _scratch(den.shape[1] - 1, P, O, T)
     for s in range(S):
+        slot = s if store else 0
         status[s] = _set_response(num[s], den[s], dnum[s], dden[s], t, dt, orders, cluster_tol,
-                                  Y, J, 0, scratch)
+                                  Y, J, slot, scratch)
         if status[s] != 0:
             cost[s] = np.inf
             continue
         c = 0.0
         for o in range(O):
             for i in range(T):
-                r[o, i] = gain[o] * Y[0, o, i] - target[o, i]
+                r[o, i] = gain[o] * Y[slot, o, i] - target[o, i]
                 c += r[o, i] * r[o, i]
         cost[s] = c if np.isfinite(c) else np.inf
         for p in range(P):
@@ -660,7 +651,7 @@ def fit_normal(num, den, dnum, dden, t, dt, orders, cluster_tol, gain, target, A
             for o in range(O):
                 part = 0.0
                 for i in range(T):
-                    part += J[0, p, o, i] * r[o, i]
+                    part += J[slot, p, o, i] * r[o, i]
                 acc += gain[o] * part
             g[s, p] = acc
             for q in range(p + 1):
@@ -668,36 +659,10 @@ def fit_normal(num, den, dnum, dden, t, dt, orders, cluster_tol, gain, target, A
                 for o in range(O):
                     part = 0.0
                     for i in range(T):
-                        part += J[0, p, o, i] * J[0, q, o, i]
+                        part += J[slot, p, o, i] * J[slot, q, o, i]
                     acc += gain[o] * gain[o] * part
                 A[s, p, q] = acc
                 A[s, q, p] = acc
-
-
-@njit(**_JIT)
-def normal_equations(r, J):
-    """J J^T (S, P, P), J r (S, P) and the cost r.r (S,), inf where not finite."""
-    S, P, n = J.shape
-    A = np.empty((S, P, P))
-    g = np.empty((S, P))
-    cost = np.empty(S)
-    for s in range(S):
-        c = 0.0
-        for i in range(n):
-            c += r[s, i] * r[s, i]
-        cost[s] = c if np.isfinite(c) else np.inf
-        for p in range(P):
-            acc = 0.0
-            for i in range(n):
-                acc += J[s, p, i] * r[s, i]
-            g[s, p] = acc
-            for q in range(p + 1):
-                acc = 0.0
-                for i in range(n):
-                    acc += J[s, p, i] * J[s, q, i]
-                A[s, p, q] = acc
-                A[s, q, p] = acc
-    return A, g, cost
 
 
 @njit(**_JIT)

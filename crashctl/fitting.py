@@ -95,26 +95,50 @@ def goodness_of_fit(y, yhat, p):
 # ---------------------------------------------------------------------------
 # the residual/Jacobian kernel
 
-def _rational_response(num, den, dnum, dden, t, orders, dt=None):
-    """Derivatives `orders` of x(t) (per unit v0) and their parameter Jacobian.
+def _rational_response(num, den, dnum, dden, t, orders, dt=None, gain=None, target=None,
+                       store=True):
+    """Derivatives `orders` of x(t) (per unit v0), their parameter Jacobian and the
+    normal equations of the residuals ``gain Y - target``.
 
     num (N, a), den (N, n+1) monic; dnum (N, p, a), dden (N, p, n+1) their
-    derivatives. Returns Y (N, O, T), J (N, p, O, T) and a status per set:
-    0 done, 1 near-repeated poles, 2 a non-finite coefficient (Y and J not
-    filled for either).
+    derivatives. Returns Y (N, O, T) and J (N, p, O, T) (one set's worth,
+    overwritten, unless `store`), J_r^T J_r (N, p, p), J_r^T r (N, p), the
+    cost r.r (N,) and a status per set: 0 done, 1 near-repeated poles, 2 a
+    non-finite coefficient (neither filled, cost inf).
     """
     # compiled on first use (cached on disk), so importing crashctl stays light
     from . import _kernels
 
     N, P = dnum.shape[:2]
-    Y = np.empty((N, len(orders), t.size))
-    J = np.empty((N, P, len(orders), t.size))
-    status = np.empty(N, np.int8)
-    # writeable C arrays: one compiled signature for every caller
-    num, den, dnum, dden, t = (np.require(a, float, "CW") for a in (num, den, dnum, dden, t))
-    _kernels.fit_response(num, den, dnum, dden, t, 0.0 if dt is None else float(dt),
-                          np.asarray(orders, np.int64), modal.CLUSTER_TOL, Y, J, status)
-    return Y, J, status
+    O = len(orders)
+    rows = N if store else 1
+    Y, J = np.empty((rows, O, t.size)), np.empty((rows, P, O, t.size))
+    A, g = np.zeros((N, P, P)), np.zeros((N, P))
+    cost, status = np.empty(N), np.empty(N, np.int8)
+    gain = np.ones(O) if gain is None else gain
+    target = np.zeros((O, t.size)) if target is None else target
+    num, den, dnum, dden, t, gain, target = (_c_array(a) for a in
+                                             (num, den, dnum, dden, t, gain, target))
+    _kernels.fit_normal(num, den, dnum, dden, t, 0.0 if dt is None else float(dt),
+                        np.asarray(orders, np.int64), modal.CLUSTER_TOL, gain, target, A, g, cost,
+                        status, Y, J, bool(store))
+    return Y, J, A, g, cost, status
+
+
+def _c_array(a):
+    """`a` as a writeable C-contiguous float array (one compiled signature for every caller)."""
+    if (type(a) is np.ndarray and a.dtype == np.float64 and a.flags.c_contiguous
+            and a.flags.writeable):
+        return a
+    return np.require(a, float, "CW")
+
+
+def _normal_equations(r, J):
+    """J J^T (N, p, p), J r (N, p) and r.r (N,) (inf where not finite) of stored residuals."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        cost = np.einsum("sn,sn->s", r, r)
+    return (np.einsum("spn,sqn->spq", J, J), np.einsum("spn,sn->sp", J, r),
+            np.where(np.isfinite(cost), cost, np.inf))
 
 
 # ---------------------------------------------------------------------------
@@ -197,7 +221,7 @@ class _Problem:
         theta = np.atleast_2d(theta)
         t, dt, _ = self._thinned(stride)
         num, den, dnum, dden = self._polynomials(theta, jacobian)
-        Y, J, status = _rational_response(num, den, dnum, dden, t, self.orders, dt=dt)
+        Y, J, *_, status = _rational_response(num, den, dnum, dden, t, self.orders, dt=dt)
         if status.any():
             clustered = np.flatnonzero(status == 1)
             if clustered.size:
@@ -215,24 +239,18 @@ class _Problem:
         The same quantities as from `residuals`, without storing the
         signals: one compiled pass per parameter set.
         """
-        from . import _kernels
-
         theta = np.atleast_2d(theta)
-        N = theta.shape[0]
         t, dt, target = self._thinned(stride)
         num, den, dnum, dden = self._polynomials(theta, jacobian)
-        P = dnum.shape[1]
-        A, g = np.zeros((N, P, P)), np.zeros((N, P))
-        cost, status = np.empty(N), np.empty(N, np.int8)
-        _kernels.fit_normal(num, den, dnum, dden, t, 0.0 if dt is None else dt,
-                            np.asarray(self.orders, np.int64), modal.CLUSTER_TOL,
-                            self.v0 * self.scale, target, A, g, cost, status)
+        *_, A, g, cost, status = _rational_response(num, den, dnum, dden, t, self.orders, dt=dt,
+                                                    gain=self.v0 * self.scale, target=target,
+                                                    store=False)
         clustered = np.flatnonzero(status == 1)
         if clustered.size:
             r, J = self.residuals(theta[clustered], jacobian, stride)
             if not jacobian:
                 J = np.zeros((clustered.size, 0, r.shape[1]))
-            A[clustered], g[clustered], cost[clustered] = _kernels.normal_equations(r, J)
+            A[clustered], g[clustered], cost[clustered] = _normal_equations(r, J)
         return A, g, cost
 
     def _state_space(self, theta, jacobian, t):

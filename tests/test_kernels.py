@@ -120,15 +120,16 @@ def test_singular_solve_is_nan():
     assert np.isnan(_kernels._solve(np.ones((2, 2)), np.ones(2))).all()
 
 
-def test_normal_equations_match_einsum():
+def test_stored_residuals_normal_equations():
     rng = np.random.default_rng(3)
     r, J = rng.normal(size=(4, 50)), rng.normal(size=(4, 3, 50))
     r[2, 7] = np.inf
-    A, g, cost = _kernels.normal_equations(r, J)
-    np.testing.assert_allclose(A[[0, 1, 3]], np.einsum("spn,sqn->spq", J, J)[[0, 1, 3]], rtol=1e-12)
-    np.testing.assert_allclose(g[[0, 1, 3]], np.einsum("spn,sn->sp", J, r)[[0, 1, 3]], rtol=1e-12)
+    A, g, cost = fitting._normal_equations(r, J)
     assert cost[2] == np.inf
     np.testing.assert_allclose(cost[[0, 1, 3]], (r[[0, 1, 3]] ** 2).sum(axis=1), rtol=1e-12)
+    for s in (0, 1, 3):
+        np.testing.assert_allclose(A[s], J[s] @ J[s].T, rtol=1e-12)
+        np.testing.assert_allclose(g[s], J[s] @ r[s], rtol=1e-12)
 
 
 @settings(max_examples=60, deadline=None)
@@ -143,8 +144,8 @@ def test_fit_response_matches_the_state_space_kernel(model, uniform):
     num, den = cls.crash_polynomials(**model.parameters)
     num, den = np.atleast_2d(num).astype(float), np.atleast_2d(den).astype(float)
     dt = fitting.modal._uniform_step(t) if uniform else None
-    Y, _, status = fitting._rational_response(num, den, np.zeros((1, 0, num.shape[1])),
-                                              np.zeros((1, 0, den.shape[1])), t, [0, 1, 2], dt=dt)
+    Y, *_, status = fitting._rational_response(num, den, np.zeros((1, 0, num.shape[1])),
+                                               np.zeros((1, 0, den.shape[1])), t, [0, 1, 2], dt=dt)
     if status[0] != 0:
         return  # near-repeated poles: the fit itself uses the state-space kernel then
     ref = cls.crash_batch(1.0, t, outputs=("crush", "velocity", "acceleration"),
@@ -157,8 +158,8 @@ def test_fit_response_matches_the_state_space_kernel(model, uniform):
 def test_non_finite_coefficients_are_flagged():
     num = np.array([[1.0, np.nan]])
     den = np.array([[1.0, 2.0, 3.0]])
-    _, _, status = fitting._rational_response(num, den, np.zeros((1, 0, 2)), np.zeros((1, 0, 3)),
-                                              np.linspace(0, 1, 10), [0])
+    *_, status = fitting._rational_response(num, den, np.zeros((1, 0, 2)), np.zeros((1, 0, 3)),
+                                            np.linspace(0, 1, 10), [0])
     assert status[0] == 2
 
 
@@ -191,7 +192,7 @@ def test_model_metrics_satisfy_their_defining_equations(model, v0):
 @pytest.mark.parametrize("cls", [cc.SpringMass, cc.Kelvin, cc.Maxwell, cc.Hybrid1, cc.Hybrid2,
                                  cc.TwoMass])
 def test_fused_normal_equations_match_the_stored_residuals(cls):
-    """Problem.normal (one compiled pass per set) against residuals + normal_equations,
+    """Problem.normal (one compiled pass per set) against the stored residuals,
     on a thinned record, with two objectives, including a near-repeated-pole set
     (state-space fallback) and an overflowing one."""
     kin = cc.Kelvin(k=5e5, c=2.5e4, m=1400.0).crash(14.0)
@@ -204,7 +205,7 @@ def test_fused_normal_equations_match_the_stored_residuals(cls):
             with np.errstate(over="ignore", invalid="ignore"):
                 A, g, cost = problem.normal(theta, stride=stride)
             r, J = problem.residuals(theta[:3], stride=stride)
-            A0, g0, c0 = _kernels.normal_equations(r, J)
+            A0, g0, c0 = fitting._normal_equations(r, J)
             np.testing.assert_allclose(cost[:3], c0, rtol=1e-10)
             np.testing.assert_allclose(g[:3], g0, rtol=1e-8, atol=1e-10 * np.abs(g0).max())
             np.testing.assert_allclose(A[:3], A0, rtol=1e-8, atol=1e-10 * np.abs(A0).max())
@@ -220,7 +221,7 @@ def test_fused_normal_equations_fall_back_for_repeated_poles():
     theta = np.log([[k, 2 * np.sqrt(k * 1000.0)]])
     A, g, cost = problem.normal(theta)
     r, J = problem.residuals(theta)
-    A0, g0, c0 = _kernels.normal_equations(r, J)
+    A0, g0, c0 = fitting._normal_equations(r, J)
     assert np.isfinite(cost).all()
     np.testing.assert_allclose(cost, c0, rtol=1e-12)
     np.testing.assert_allclose(A, A0, rtol=1e-12)
