@@ -41,6 +41,24 @@ def horner(coef, x):
 
 
 @njit(**_JIT)
+def _finite(a):
+    """Whether every entry of the 1-d array a is finite."""
+    for i in range(a.size):
+        if not np.isfinite(a[i]):
+            return False
+    return True
+
+
+@njit(**_JIT)
+def _finite2(a):
+    """Whether every entry of the 2-d array a is finite."""
+    for i in range(a.shape[0]):
+        if not _finite(a[i]):
+            return False
+    return True
+
+
+@njit(**_JIT)
 def _polish(den, r, steps):
     """Newton steps on den at r, each kept only if it lowers |den(r)|.
 
@@ -61,35 +79,60 @@ def _polish(den, r, steps):
 
 @njit(**_JIT)
 def _cubic(a, b, c, out):
-    """Roots of s^3 + a s^2 + b s + c into out[0:3]."""
+    """Roots of s^3 + a s^2 + b s + c into out[0:3].
+
+    One real root r from the closed forms (Cardano's cancellation-free
+    branch, or the largest of the trigonometric form's three), polished by
+    real Newton steps; the other two from the quadratic s^2 + beta s + gamma
+    that remains, with gamma = -c / r and beta from whichever of a = beta - r
+    and b = gamma - r beta does not cancel. Only r has to come from the
+    discriminant's branch, so its rounding (when one root is far larger
+    than the others) cannot turn a complex pair real or a real pair complex.
+    """
     p = b - a * a / 3
     q = 2 * a ** 3 / 27 - a * b / 3 + c
     disc = (q / 2) ** 2 + (p / 3) ** 3
     if disc > 0:
-        # one real root (Cardano, the cancellation-free branch)
         u = np.cbrt(-q / 2 - np.copysign(np.sqrt(disc), q))
-        y1 = u - p / (3 * u) if u != 0 else 0.0
-        r_real = y1 - a / 3
-        s = -a - r_real  # sum of the pair
-        # product of the pair by Vieta, from whichever relation does not cancel
-        if abs(r_real * s) < 0.5 * abs(b) or r_real == 0:
-            prod = b - r_real * s
-        else:
-            prod = -c / r_real
-        half = s / 2
-        im = np.sqrt(max(prod - half * half, 0.0))
-        pair_re = np.sqrt(max(half * half - prod, 0.0))
-        out[0] = r_real + 0j
-        out[1] = complex(half + pair_re, im)
-        out[2] = complex(half - pair_re, -im)
+        r = (u - p / (3 * u) if u != 0 else 0.0) - a / 3
     else:
-        # three real roots (trigonometric form)
         mp = -p / 3
         rad = 2 * np.sqrt(max(mp, 0.0))
         arg = (3 * q / (2 * p)) * np.sqrt(1 / max(mp, 1e-300)) if p != 0 else 0.0
         phi = np.arccos(min(max(arg, -1.0), 1.0)) / 3
+        r = 0.0
         for k in range(3):
-            out[k] = rad * np.cos(phi - 2 * np.pi * k / 3) - a / 3 + 0j
+            x = rad * np.cos(phi - 2 * np.pi * k / 3) - a / 3
+            if abs(x) > abs(r):
+                r = x
+    f = ((r + a) * r + b) * r + c
+    for _ in range(4):
+        df = (3 * r + 2 * a) * r + b
+        if df == 0:
+            break
+        new = r - f / df
+        f_new = ((new + a) * new + b) * new + c
+        if not abs(f_new) < abs(f):
+            break
+        r, f = new, f_new
+    if r != 0 and r * r >= abs(c / r):
+        # r dominates: a = beta - r cancels
+        gamma = -c / r
+        beta = (gamma - b) / r
+    else:
+        beta = a + r
+        gamma = b + r * beta
+    # s^2 + beta s + gamma, by the stable quadratic formula
+    d = beta * beta - 4 * gamma
+    out[0] = r + 0j
+    if d >= 0:
+        h = -0.5 * (beta + np.copysign(np.sqrt(d), beta))
+        out[1] = h + 0j
+        out[2] = (gamma / h if h != 0 else 0.0) + 0j
+    else:
+        im = 0.5 * np.sqrt(-d)
+        out[1] = complex(-0.5 * beta, im)
+        out[2] = complex(-0.5 * beta, -im)
 
 
 @njit(**_JIT)
@@ -224,20 +267,6 @@ def _conjugate_pairs(r):
             r[i] = r[i].real + 0j
 
 
-@njit(**_JIT)
-def relative_gap(p, K):
-    """min |p_i - p_j| / max(|p_i|, |p_j|, 1e-3 max|p|) over the first K poles."""
-    top = 0.0
-    for k in range(K):
-        top = max(top, abs(p[k]))
-    floor = max(1e-3 * top, np.finfo(np.float64).tiny)
-    gap = np.inf
-    for i in range(K):
-        for j in range(i + 1, K):
-            gap = min(gap, abs(p[i] - p[j]) / max(abs(p[i]), abs(p[j]), floor))
-    return gap
-
-
 # ---------------------------------------------------------------------------
 # events of a residue expansion (crashctl.sweep)
 #
@@ -251,7 +280,7 @@ def relative_gap(p, K):
 
 GRID = 24          # points per bracketing scan
 NEWTON = 40        # Newton steps per event, at most
-MAX_LOBES = 256    # local maxima of the deceleration visited, at most
+MAX_LOBES = 10 ** 6  # deceleration maxima visited for the peak, at most
 N_METRICS = 7      # rows of the output, in sweep's _METRICS order
 
 
@@ -369,16 +398,18 @@ def _design(R, p, K, v0, out, i, c, w, w1, z):
         c[0, k] = R[k]
         for o in range(1, 6):
             c[o, k] = c[o - 1, k] * p[k]
-    scale = 0.0
-    for k in range(K):
-        scale = max(scale, abs(p[k]))
+    for r in range(N_METRICS):
+        out[r, i] = np.nan
+    if K == 0:
+        return  # a design whose polynomials overflowed
     nonzero = np.inf
     log_sum = 0.0
     n_live = 0
     max_im = 0.0
     for k in range(K):
         mod = abs(p[k])
-        if mod > 1e-9 * scale:
+        # an exact zero pole (a permanent set) never decays; any other counts
+        if mod > 0.0:
             nonzero = min(nonzero, mod)
             log_sum += np.log(mod)
             n_live += 1
@@ -390,8 +421,6 @@ def _design(R, p, K, v0, out, i, c, w, w1, z):
     h_osc = np.pi / (3 * max(max_im, 1e-300))
     h = min((2 * np.pi / typical) / (GRID - 1), h_osc)
     limit = 60.0 / nonzero
-    for r in range(N_METRICS):
-        out[r, i] = np.nan
 
     lo, hi = _crossing(c[1], c[2], c[3], p, K, 0.0, h, False, limit, h_osc, w, w1, z)
     if not np.isfinite(lo):
@@ -413,12 +442,13 @@ def _design(R, p, K, v0, out, i, c, w, w1, z):
     out[4, i] = abs(v_r) / v0
     # peak deceleration of the contact phase: at impact or at a local maximum
     # (jerk rising through zero) before separation; every maximum is visited
-    # (an oscillation has one a period)
+    # (an oscillation has one a period, so the budget counts the periods)
     best_t = 0.0
     best_a = _value(c[2], p, K, 0.0)
     start = 0.0
     hp = min(h, t_s / (GRID - 1))
-    for lobe in range(MAX_LOBES):
+    lobes = 16 + int(min(2 * t_s * max_im / (2 * np.pi), MAX_LOBES))
+    for lobe in range(lobes):
         # the first maximum on the fine grid (a fast mode's early peak is short);
         # after it, one stretch to the separation unless an oscillation asks for finer steps
         step = hp if lobe == 0 else min(h_osc, max((t_s - start) / (GRID - 1), hp))
@@ -433,22 +463,31 @@ def _design(R, p, K, v0, out, i, c, w, w1, z):
         if az < best_a:
             best_t, best_a = tz, az
         start = hi
+    else:
+        return  # the budget ran out before separation: no peak claimed
     out[5, i] = -best_a
     out[6, i] = best_t
 
 
 @njit(**_JIT)
 def residue_expansion(num, den, v0, R, p, K, repeated):
-    """Residues R (S, n) and poles p (S, n) of v0 N/D per row, one pole of each
-    conjugate pair (with twice its residue) and the real poles first; K (S,)
-    the count of those terms; `repeated` where the expansion cancels too much
-    to be trusted to 1e-8: its terms' initial velocities sum |R_k p_k| exceed
-    1e7 times the impact speed they add up to (poles within about 1e-7 of
-    each other, or a looser cluster of three), or two poles coincide."""
+    """Residues R (S, n) and poles p (S, n) of v0 N/D per row.
+
+    The first K[s] columns hold one pole of each conjugate pair (with twice
+    its residue) and each real pole; K = 0 where a coefficient is not
+    finite. `repeated` marks rows whose expansion cancels too much to be
+    trusted to 1e-8: its terms' initial velocities sum |R_k p_k| exceed 1e7
+    times the impact speed they add up to (poles within about 1e-7 of each
+    other, or a looser cluster of three), or two poles coincide.
+    """
     S = den.shape[0]
     n = den.shape[1] - 1
     roots = np.empty(n, np.complex128)
     for s in range(S):
+        if not (_finite(num[s]) and _finite(den[s]) and np.isfinite(v0[s])):
+            K[s] = 0
+            repeated[s] = False
+            continue
         monic_roots(den[s], roots)
         coincide = False
         size = 0.0
@@ -506,24 +545,6 @@ _ANCHOR = 64  # samples between exact exponentials on a uniform grid
 
 
 @njit(**_JIT)
-def _finite(a):
-    """Whether every entry of the 1-d array a is finite."""
-    for i in range(a.size):
-        if not np.isfinite(a[i]):
-            return False
-    return True
-
-
-@njit(**_JIT)
-def _finite2(a):
-    """Whether every entry of the 2-d array a is finite."""
-    for i in range(a.shape[0]):
-        if not _finite(a[i]):
-            return False
-    return True
-
-
-@njit(**_JIT)
 def _scratch(n, P, O, T):
     return (np.empty((O, n), np.complex128), np.empty((P, O, n), np.complex128),
             np.empty((P, O, n), np.complex128), np.empty(T), np.empty(T), np.empty(_ANCHOR),
@@ -531,7 +552,7 @@ def _scratch(n, P, O, T):
 
 
 @njit(**_JIT)
-def _set_response(num, den, dnum, dden, t, dt, orders, cluster_tol, Y, J, slot, scratch):
+def _set_response(num, den, dnum, dden, t, dt, orders, max_cancellation, Y, J, slot, scratch):
     """Y[slot], J[slot] of one parameter set (see `fit_normal`); returns its status."""
     ycoef, acoef, bcoef, er, ei, zr, zi, p = scratch
     n = den.size - 1
@@ -541,15 +562,30 @@ def _set_response(num, den, dnum, dden, t, dt, orders, cluster_tol, Y, J, slot, 
     if not (_finite(num) and _finite(den) and _finite2(dnum) and _finite2(dden)):
         return 2
     monic_roots(den, p)
-    if n > 1 and relative_gap(p, n) < cluster_tol:
+    # nearly repeated poles: the terms' initial velocities cancel (and the
+    # Jacobian's, by the square of it); leave the set to the state-space kernel.
+    # They add up to x'(0), the coefficient of s^(n-2) of N (N/D ~ x'(0)/s^2),
+    # known exactly, while their computed sum may be rounding noise itself
+    size = 0.0
+    for k in range(n):
+        _, D1, _ = horner(den, p[k])
+        if D1 == 0:
+            return 1
+        Nv, _, _ = horner(num, p[k])
+        size += abs(Nv / D1 * p[k])
+    initial = abs(num[num.size - n + 1]) if num.size >= n - 1 else 0.0
+    if not size <= max_cancellation * initial:
         return 1
+    top = 0
+    for o in orders:
+        top = max(top, o)
     for k in range(n):
         pk = p[k]
         D, D1, D2 = horner(den, pk)
         Nv, N1, _ = horner(num, pk)
         inv = 1.0 / D1
         po = 1.0 + 0j
-        for o in range(orders[O - 1] + 1):
+        for o in range(top + 1):
             for oi in range(O):
                 if orders[oi] == o:
                     ycoef[oi, k] = po * Nv * inv
@@ -613,8 +649,8 @@ def _set_response(num, den, dnum, dden, t, dt, orders, cluster_tol, Y, J, slot, 
 
 
 @njit(**_JIT)
-def fit_normal(num, den, dnum, dden, t, dt, orders, cluster_tol, gain, target, A, g, cost, status,
-               Y, J, store):
+def fit_normal(num, den, dnum, dden, t, dt, orders, max_cancellation, gain, target, A, g, cost,
+               status, Y, J, store):
     """Signals, Jacobian and normal equations of the residuals r = gain Y - target.
 
     For each parameter set s: num (S, a), den (S, n+1) monic, dnum (S, P, a),
@@ -624,9 +660,10 @@ def fit_normal(num, den, dnum, dden, t, dt, orders, cluster_tol, gain, target, A
     overwritten set by set. gain (O,) and target (O, T) weight each signal;
     A (S, P, P) = J_r^T J_r, g (S, P) = J_r^T r, cost (S,) = r.r. dt > 0
     marks a uniform grid (powers of exp(p dt), exact exponentials every
-    _ANCHOR samples). Status 1: the relative pole gap is below cluster_tol;
-    status 2: a coefficient is not finite; for both Y, J, A and g are not
-    set and the cost is inf.
+    _ANCHOR samples). Status 1: the poles nearly repeat (the terms of the
+    residue expansion cancel: the sum of their initial velocities' moduli
+    exceeds max_cancellation times their sum); status 2: a coefficient is
+    not finite; for both Y, J, A and g are not set and the cost is inf.
     """
     S, P = dnum.shape[0], dnum.shape[1]
     O = orders.size
@@ -635,8 +672,8 @@ def fit_normal(num, den, dnum, dden, t, dt, orders, cluster_tol, gain, target, A
     scratch = _scratch(den.shape[1] - 1, P, O, T)
     for s in range(S):
         slot = s if store else 0
-        status[s] = _set_response(num[s], den[s], dnum[s], dden[s], t, dt, orders, cluster_tol,
-                                  Y, J, slot, scratch)
+        status[s] = _set_response(num[s], den[s], dnum[s], dden[s], t, dt, orders,
+                                  max_cancellation, Y, J, slot, scratch)
         if status[s] != 0:
             cost[s] = np.inf
             continue
@@ -751,7 +788,9 @@ def accept(idx, trial, predicted, c_new, A_new, g_new, theta, cost, A, g, lam, n
         for p in range(P):
             moved = max(moved, abs(trial[q, p] - theta[s, p]))
         if np.isfinite(c_new[q]) and c_new[q] < cost[s] and moved > 0:
-            rho = (cost[s] - c_new[q]) / max(predicted[q], 1e-300)
+            # a clipped step can have a non-positive predicted reduction: no
+            # evidence that the model is good, so the damping is not relaxed
+            rho = (cost[s] - c_new[q]) / predicted[q] if predicted[q] > 0 else 0.0
             gain = (cost[s] - c_new[q]) / max(cost[s], 1e-300)
             # element loops: slice assignments are slow to compile
             for p in range(P):

@@ -36,6 +36,9 @@ _OBJECTIVES = {"crush": {"crush": 1.0},
                "all": {"crush": 1.0, "velocity": 1.0, "acceleration": 1.0}}
 _LOG_BOUNDS = (np.log(1e-6), np.log(1e13))
 _STEP = 1e-30  # complex step
+# the residue expansion serves while its terms' initial velocities cancel by
+# less than this (poles about 1e-3 apart); the Jacobian's cancel by its square
+_MAX_CANCELLATION = 1e3
 
 
 # ---------------------------------------------------------------------------
@@ -120,8 +123,8 @@ def _rational_response(num, den, dnum, dden, t, orders, dt=None, gain=None, targ
     num, den, dnum, dden, t, gain, target = (_c_array(a) for a in
                                              (num, den, dnum, dden, t, gain, target))
     _kernels.fit_normal(num, den, dnum, dden, t, 0.0 if dt is None else float(dt),
-                        np.asarray(orders, np.int64), modal.CLUSTER_TOL, gain, target, A, g, cost,
-                        status, Y, J, bool(store))
+                        np.asarray(orders, np.int64), _MAX_CANCELLATION, gain, target, A, g,
+                        cost, status, Y, J, bool(store))
     return Y, J, A, g, cost, status
 
 
@@ -303,10 +306,11 @@ def _levenberg_marquardt(problem, theta0, max_iter=200, tol=1e-10, stride=1):
     nu = np.full(S, 2.0)
     active = np.isfinite(cost)
     it = 0
-    for it in range(1, max_iter + 1):
+    while it < max_iter:
         idx = np.flatnonzero(active)
         if idx.size == 0:
             break
+        it += 1
         trial, predicted = _kernels.propose(theta, A, g, lam, problem.lower, problem.upper, idx)
         A_new, g_new, c_new = problem.normal(trial, stride=stride)
         _kernels.accept(idx, trial, predicted, c_new, A_new, g_new, theta, cost, A, g, lam, nu,

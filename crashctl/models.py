@@ -197,7 +197,8 @@ class CrashModel:
         """
         p = self.poles()
         fastest = np.abs(p).max()
-        slowest = np.abs(p[np.abs(p) > 1e-9 * fastest]).min()
+        # the structural zero pole (a permanent set) is exactly zero; every other decays
+        slowest = np.abs(p[np.abs(p) > 0]).min()
         horizon = 2 * np.pi / fastest
         limit = 30.0 / slowest
         while True:

@@ -35,7 +35,8 @@ class SweepResult:
     ----------
     max_crush, time_of_max_crush, separation_time, rebound_velocity, restitution,
     peak_deceleration, time_of_peak_deceleration : ndarray
-        As `crashctl.CrashMetrics`; NaN where the event does not occur. The
+        As `crashctl.CrashMetrics`; NaN where the event does not occur, and
+        for a design whose response overflows (e.g. a stiffness of 1e200). The
         peak deceleration is that of the contact phase, NaN for a design that
         never separates.
     fallback : int
@@ -102,7 +103,9 @@ def sweep(model, v0, *, chunk=32768, workers=None, **parameters):
 
     def run(start):
         sl = slice(start, min(start + chunk, n))
-        num, den = cls.crash_polynomials(**{k: a[sl] for k, a in flat.items()})
+        with np.errstate(over="ignore", invalid="ignore"):
+            # an overflowing design gets NaN metrics from the kernel
+            num, den = cls.crash_polynomials(**{k: a[sl] for k, a in flat.items()})
         num = np.broadcast_to(num, (den.shape[0], num.shape[-1]))
         R, p, K, fallback[sl] = _expansion(num, den, v0f[sl])
         out = np.empty((len(_METRICS), den.shape[0]))
@@ -120,7 +123,12 @@ def sweep(model, v0, *, chunk=32768, workers=None, **parameters):
     for i in np.flatnonzero(fallback):
         # near-repeated poles: the residue expansion cancels; use the exact kernel
         model_i = cls(**{k: float(a[i]) for k, a in flat.items()})
-        met = model_i.crash(float(v0f[i])).metrics
+        try:
+            met = model_i.crash(float(v0f[i])).metrics
+        except (ValueError, ArithmeticError, np.linalg.LinAlgError):
+            # a design so extreme that its response overflows: no metrics
+            results[:, i] = np.nan
+            continue
         results[:, i] = [getattr(met, k) for k in _METRICS]
     return SweepResult(**{k: v.reshape(shape) for k, v in zip(_METRICS, results)},
                        fallback=int(fallback.sum()))

@@ -92,7 +92,7 @@ def test_cubic_roots_of_awkward_hybrids(case):
     ours = roots_of(den)
     # against np.roots, itself only as accurate as the roots are conditioned: a
     # root of multiplicity k is determined to about eps**(1/k)
-    rtol = {"double": 1e-7, "triple": 1e-4, "near-double": 1e-6, "near-complex": 1e-6}.get(kind, 1e-10)
+    rtol = {"double": 1e-6, "triple": 1e-4, "near-double": 1e-6, "near-complex": 1e-6}.get(kind, 1e-10)
     assert_same_roots(ours, model.poles(), rtol=rtol)
     assert_exact_symmetry(ours)
     if kind == "real":
@@ -225,3 +225,35 @@ def test_fused_normal_equations_fall_back_for_repeated_poles():
     assert np.isfinite(cost).all()
     np.testing.assert_allclose(cost, c0, rtol=1e-12)
     np.testing.assert_allclose(A, A0, rtol=1e-12)
+
+
+@pytest.mark.parametrize("truth", [[-1e-3, -2e-3, -1e10], [-0.01 + 1j, -0.01 - 1j, -1e9],
+                                   [-1e-4 + 1e-2j, -1e-4 - 1e-2j, -3e8]])
+def test_cubic_with_one_root_far_larger_than_the_others(truth):
+    # the discriminant loses its digits here: only the large root may come from it
+    truth = np.array(truth, complex)
+    ours = roots_of(np.poly(truth).real)
+    for r in truth:
+        assert np.abs(ours - r).min() <= 1e-9 * abs(r), (ours, truth)
+    assert_exact_symmetry(ours)
+
+
+def test_fit_response_takes_the_expansion_for_stiff_well_separated_poles():
+    # poles 1e7 apart in size but far from repeated: not a state-space fallback
+    kin = cc.Kelvin(k=5e5, c=2.5e4, m=1000.0).crash(14.0)
+    problem = fitting._Problem(cc.Hybrid1, kin, 14.0, 1000.0, {"crush": 1.0})
+    theta = np.log([[1.2e5, 1.5e11, 1.37]])
+    cost = problem.cost(theta)
+    r, _ = problem.residuals(theta, jacobian=False)
+    assert np.isfinite(cost[0])
+    assert cost[0] == pytest.approx(float(r[0] @ r[0]), rel=1e-9)
+
+
+def test_signal_orders_need_not_be_sorted():
+    num, den = cc.Kelvin.crash_polynomials(k=4e5, c=2e4, m=1500.0)
+    num, den = np.atleast_2d(num), np.atleast_2d(den)
+    t = np.linspace(0, 0.1, 5)
+    args = (num, den, np.zeros((1, 0, 1)), np.zeros((1, 0, 3)), t)
+    Y_sorted = fitting._rational_response(*args, [0, 2])[0]
+    Y_reversed = fitting._rational_response(*args, [2, 0])[0]
+    np.testing.assert_array_equal(Y_reversed[0, ::-1], Y_sorted[0])

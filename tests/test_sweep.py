@@ -77,6 +77,40 @@ def test_a_brief_excursion_across_zero_is_not_stepped_over():
     assert float(res.rebound_velocity) == pytest.approx(ref.rebound_velocity, rel=1e-6)
 
 
+@pytest.mark.parametrize("name, params", [
+    # one root 1e5 times the others: the cubic's discriminant loses its digits
+    ("hybrid2", dict(k1=1e4, k2=5e8, c=0.5, m=1500.0)),
+    # a real pole 1e9 times slower than the fastest still decays, it is no permanent set
+    ("hybrid1", dict(k1=1e5, k2=1e7, c=5e-4, m=1000.0)),
+])
+def test_stiff_and_soft_extremes_agree_with_crash_metrics(name, params):
+    res = cc.sweep(name, v0=15.0, **params)
+    met = cc.get_model(name)(**params).crash(15.0).metrics
+    assert np.isfinite(met.max_crush)
+    for key in ("max_crush", "time_of_max_crush", "separation_time", "rebound_velocity"):
+        assert float(getattr(res, key)) == pytest.approx(getattr(met, key), rel=1e-6), key
+
+
+def test_every_deceleration_maximum_before_separation_is_visited():
+    # a lightly damped fast mode puts some 1800 maxima before a late separation
+    params = dict(m1=400.0, m2=800.0, k1=5e8, k2=200.0, c1=100.0, c2=50.0)
+    model = cc.TwoMass(**params)
+    res = cc.sweep("two-mass", v0=20.0, **params)
+    t_s = float(res.separation_time)
+    t = np.linspace(0.0, t_s, 400_001)
+    dense = -model.crash(20.0, t=t).acceleration.min()
+    assert float(res.peak_deceleration) == pytest.approx(dense, rel=1e-6)
+    assert float(res.peak_deceleration) >= dense
+
+
+def test_a_design_that_overflows_gets_nan_and_spares_the_others():
+    res = cc.sweep("two-mass", v0=15.0, m1=500.0, m2=1000.0, k1=np.array([1e5, 1e200, 1e5]),
+                   k2=np.array([1e200, 1e200, 1e5]), c1=1e3, c2=1e3)
+    assert np.isnan(res.max_crush[:2]).all()
+    ref = cc.TwoMass(m1=500.0, m2=1000.0, k1=1e5, k2=1e5, c1=1e3, c2=1e3).crash(15.0).metrics
+    assert float(res.max_crush[2]) == pytest.approx(ref.max_crush, rel=1e-6)
+
+
 def test_sweep_of_the_paper_hybrid():
     h = cc.Hybrid1.from_coefficients(-32.75, 684.60, -500.00, m=873.0)
     res = cc.sweep("hybrid1", v0=cc.kmh(35.0), **{k: np.array([v]) for k, v in h.parameters.items()})
