@@ -55,19 +55,40 @@ def _shifted_products(A, z0, poles, skip=None):
 
 
 def residues(A, z0, C, poles=None):
-    """Residues R_i (shape ``(..., n_out, n)``) of ``C (sI - A)^-1 z0`` at distinct poles."""
+    """Residues R_i (shape ``(..., n_out, n)``) of ``C (sI - A)^-1 z0`` at distinct poles.
+
+    From the eigenvectors, R_i = (C v_i) (V^-1 z0)_i, with the eigenvalues
+    matched to `poles` (nearest first). The Lagrange–Sylvester products
+    prod_{j != i} (A - p_j I) z0 / prod (p_i - p_j) would need no
+    eigenvectors, but lose digits in proportion to ||A||^(n-1) over the
+    pole gaps: about 1 % for a slow mode of a very stiff model.
+    """
     A = np.asarray(A, dtype=float)
-    poles = eigenvalues(A) if poles is None else poles
+    poles = eigenvalues(A) if poles is None else np.asarray(poles)
     n = A.shape[-1]
     z0 = np.broadcast_to(np.asarray(z0, dtype=float), A.shape[:-1])
-    cols = []
+    lam, V = np.linalg.eig(A)
+    V = np.take_along_axis(V, _match(poles, lam)[..., None, :], axis=-1)
+    try:
+        coef = np.linalg.solve(V, z0[..., None].astype(complex))[..., 0]
+    except np.linalg.LinAlgError:
+        raise ValueError("residues need distinct poles (a diagonalisable A); this A has a "
+                         "repeated eigenvalue: use modal_response") from None
+    CV = np.einsum("...oi,...ip->...op", np.asarray(C, dtype=float), V)
+    return CV * coef[..., None, :] if n else CV
+
+
+def _match(poles, lam):
+    """Index of the eigenvalue in lam (..., n) nearest to each pole, each taken once."""
+    n = poles.shape[-1]
+    free = np.ones(lam.shape, bool)
+    idx = np.empty(poles.shape, np.intp)
     for i in range(n):
-        v = _shifted_products(A, z0, poles, skip=i)[-1]
-        den = np.prod([poles[..., i] - poles[..., j] for j in range(n) if j != i], axis=0) \
-            if n > 1 else np.ones(poles.shape[:-1], complex)
-        cols.append(v / den[..., None])
-    Z = np.stack(cols, axis=-1)  # (..., n_state, n_pole)
-    return np.einsum("...oi,...ip->...op", np.asarray(C, dtype=float), Z)
+        dist = np.where(free, np.abs(lam - poles[..., i, None]), np.inf)
+        j = np.argmin(dist, axis=-1)
+        idx[..., i] = j
+        np.put_along_axis(free, j[..., None], False, axis=-1)
+    return idx
 
 
 def _relative_gap(poles, norm=None):

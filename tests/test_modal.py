@@ -777,3 +777,24 @@ def test_quadratic_integral_with_a_zero_pole_against_quadrature():
     got = modal.quadratic_integral(A, z0, Q, t, states)
     pick = [10, 40, 80]
     np.testing.assert_allclose(got[pick], _quad_reference(A, z0, Q, t[pick], []), rtol=1e-10)
+
+
+def test_residues_of_a_very_stiff_model_keep_their_digits():
+    """A damper of 9.3e6 N s/m: a pole at -1.9e4 1/s beside slow ones near 0.2 1/s. The
+    response against the matrix exponential and a stiff ODE solver (Radau)."""
+    from scipy.integrate import solve_ivp
+    from scipy.linalg import expm
+
+    model = cc.TwoMass(m1=735.0, m2=1470.0, k1=113.0, k2=4.9e4, c1=77.0, c2=9.3e6)
+    A, _, z1, C, _ = model._system
+    rows = list(model._crash_output_rows[:3])
+    t = np.array([0.0, 0.1, 1.0, 5.92])
+    r = model.crash(15.0, t=t)
+    ours = np.vstack([r.crush, r.velocity, r.acceleration])
+    ref = np.stack([C[rows] @ (expm(A * ti) @ (15.0 * z1)) for ti in t], axis=1)
+    sol = solve_ivp(lambda _, z: A @ z, (0.0, t[-1]), 15.0 * z1, method="Radau", jac=A,
+                    t_eval=t, rtol=1e-11, atol=1e-13)
+    assert sol.success, sol.message
+    ode = C[rows] @ sol.y
+    for out in (ref, ode):
+        np.testing.assert_allclose(ours, out, rtol=1e-8, atol=1e-9 * np.abs(out).max())
