@@ -65,17 +65,44 @@ def residues(A, z0, C, poles=None):
     """
     A = np.asarray(A, dtype=float)
     poles = eigenvalues(A) if poles is None else np.asarray(poles)
-    n = A.shape[-1]
     z0 = np.broadcast_to(np.asarray(z0, dtype=float), A.shape[:-1])
+    V, coef = _eigen_expansion(A, z0, poles)
+    if not np.isfinite(coef).all():
+        raise ValueError("residues need distinct poles (a diagonalisable A); this A has a "
+                         "repeated eigenvalue: use modal_response")
+    CV = np.einsum("...oi,...ip->...op", np.asarray(C, dtype=float), V)
+    return CV * coef[..., None, :]
+
+
+def _eigen_expansion(A, z0, poles):
+    """Unit eigenvectors V (..., n, n) matched to `poles` and the coefficients of z0 in them.
+
+    A set whose eigenvectors are singular to working precision (a defective
+    A) gets NaN coefficients.
+    """
     lam, V = np.linalg.eig(A)
     V = np.take_along_axis(V, _match(poles, lam)[..., None, :], axis=-1)
+    rhs = np.broadcast_to(z0, A.shape[:-1])[..., None].astype(complex)
     try:
-        coef = np.linalg.solve(V, z0[..., None].astype(complex))[..., 0]
+        coef = np.linalg.solve(V, rhs)[..., 0]
     except np.linalg.LinAlgError:
-        raise ValueError("residues need distinct poles (a diagonalisable A); this A has a "
-                         "repeated eigenvalue: use modal_response") from None
-    CV = np.einsum("...oi,...ip->...op", np.asarray(C, dtype=float), V)
-    return CV * coef[..., None, :] if n else CV
+        flat_V, flat_b = V.reshape((-1,) + V.shape[-2:]), rhs.reshape((-1,) + rhs.shape[-2:])
+        coef = np.full(flat_b.shape[:-1], np.nan, complex)
+        for i in range(flat_V.shape[0]):
+            try:
+                coef[i] = np.linalg.solve(flat_V[i], flat_b[i])[:, 0]
+            except np.linalg.LinAlgError:
+                pass
+        coef = coef.reshape(rhs.shape[:-1])
+    return V, coef
+
+
+def _cancellation(coef, z0):
+    """sum |c_i| / |z0| of the eigen-expansion z0 = sum c_i v_i (unit v_i): how much it cancels."""
+    size = np.abs(coef).sum(axis=-1)
+    norm = np.linalg.norm(np.broadcast_to(z0, coef.shape), axis=-1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(np.isfinite(size), np.where(norm > 0, size / norm, 1.0), np.inf)
 
 
 def _match(poles, lam):
@@ -325,11 +352,14 @@ def modal_response(A, z0, C, t, poles=None):
     A = A.reshape(-1, n, n)
     poles = eigenvalues(A) if poles is None else np.asarray(poles).reshape(-1, n)
     out = np.empty((A.shape[0], C.shape[-2], t.size))
-    clustered = _relative_gap(poles, np.abs(A).sum(axis=-1).max(axis=-1)) < CLUSTER_TOL
+    # the eigen-expansion serves unless it cancels (nearly repeated poles: the
+    # eigenvectors nearly parallel), whatever the poles' sizes
+    V, coef = _eigen_expansion(A, z0, poles)
+    clustered = (_cancellation(coef, z0) > 1 / CLUSTER_TOL) | (_relative_gap(poles) < 1e-9)
     fast = np.flatnonzero(~clustered)
     if fast.size:
-        _residue_sum(residues(A[fast], z0[fast], C[fast], poles[fast]), poles[fast], t,
-                     out, fast)
+        R = np.einsum("poi,pik->pok", C[fast], V[fast]) * coef[fast][:, None, :]
+        _residue_sum(R, poles[fast], t, out, fast)
     if clustered.any():
         poles_c = _chain_order(poles[clustered])
         vecs = _shifted_products(A[clustered], z0[clustered], poles_c)[:n]

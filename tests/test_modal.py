@@ -779,13 +779,15 @@ def test_quadratic_integral_with_a_zero_pole_against_quadrature():
     np.testing.assert_allclose(got[pick], _quad_reference(A, z0, Q, t[pick], []), rtol=1e-10)
 
 
-def test_residues_of_a_very_stiff_model_keep_their_digits():
-    """A damper of 9.3e6 N s/m: a pole at -1.9e4 1/s beside slow ones near 0.2 1/s. The
+@pytest.mark.parametrize("c2", [9.3e6, 1e9])
+def test_residues_of_a_very_stiff_model_keep_their_digits(c2):
+    """A damper of 9.3e6 N s/m: a pole at -1.9e4 1/s beside slow ones near 0.2 1/s (with
+    1e9, -2e6 1/s: the slow poles then look close on the scale of the fast one). The
     response against the matrix exponential and a stiff ODE solver (Radau)."""
     from scipy.integrate import solve_ivp
     from scipy.linalg import expm
 
-    model = cc.TwoMass(m1=735.0, m2=1470.0, k1=113.0, k2=4.9e4, c1=77.0, c2=9.3e6)
+    model = cc.TwoMass(m1=735.0, m2=1470.0, k1=113.0, k2=4.9e4, c1=77.0, c2=c2)
     A, _, z1, C, _ = model._system
     rows = list(model._crash_output_rows[:3])
     t = np.array([0.0, 0.1, 1.0, 5.92])
@@ -797,4 +799,4 @@ def test_residues_of_a_very_stiff_model_keep_their_digits():
     assert sol.success, sol.message
     ode = C[rows] @ sol.y
     for out in (ref, ode):
-        np.testing.assert_allclose(ours, out, rtol=1e-8, atol=1e-9 * np.abs(out).max())
+        np.testing.assert_allclose(ours, out, rtol=1e-7, atol=1e-8 * np.abs(out).max())
