@@ -108,6 +108,9 @@ def _cancellation(coef, z0):
 def _match(poles, lam):
     """Index of the eigenvalue in lam (..., n) nearest to each pole, each taken once."""
     n = poles.shape[-1]
+    nearest = np.argmin(np.abs(lam[..., None, :] - poles[..., :, None]), axis=-1)
+    if (np.sort(nearest, axis=-1) == np.arange(n)).all():
+        return nearest  # the usual case: distinct nearest eigenvalues
     free = np.ones(lam.shape, bool)
     idx = np.empty(poles.shape, np.intp)
     for i in range(n):
