@@ -22,10 +22,13 @@ _EPS = np.finfo(float).eps
 # roots and values of small monic polynomials
 #
 # Characteristic polynomials have degree 1 to 4. Degrees up to 3 are solved
-# in closed form (the stable quadratic formula; Cardano's cancellation-free
-# branch or the trigonometric form of the cubic), polished by Newton steps;
-# higher degrees by the eigenvalues of the companion matrix. A zero constant
-# term gives an exact zero root (the Maxwell model's permanent set).
+# in closed form (the stable quadratic formula; for the cubic one real root
+# from Cardano or the trigonometric form, the others from the remaining
+# quadratic), higher degrees by the eigenvalues of the companion matrix;
+# then Newton polishing, close pairs re-solved from their local quadratic
+# model. Every root is exactly real or one of an exactly conjugate pair. A
+# zero constant term gives an exact zero root (the Maxwell model's
+# permanent set).
 
 @njit(**_JIT)
 def horner(coef, x):
