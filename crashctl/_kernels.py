@@ -245,28 +245,33 @@ def _conjugate_pairs(r):
     """Make the roots of a real polynomial exactly real or exactly conjugate, in place.
 
     The complex eigensolver gives a conjugate pair only to rounding and a
-    real root with a rounding-size imaginary part; each root of positive
-    imaginary part is paired with the nearest conjugate among the rest, and
-    the roots left unpaired are real.
+    real root with a rounding-size imaginary part. A root above the real
+    axis and one below are paired, closest mirror images first, while the
+    one is nearer the other's mirror image than the real axis (so a double
+    complex pair, split by the eigensolver, still pairs up, and two real
+    roots never do); the roots left unpaired are real.
     """
     n = r.size
-    paired = np.zeros(n, np.bool_)
-    for i in range(n):
-        if paired[i] or r[i].imag <= 0:
-            continue
-        best, dist = -1, np.inf
-        for j in range(n):
-            if j != i and not paired[j] and r[j].imag <= 0:
+    paired = 0  # bit mask
+    for _ in range(n // 2):
+        best, bi, bj = np.inf, -1, -1
+        for i in range(n):
+            if (paired >> i) & 1 or r[i].imag <= 0:
+                continue
+            for j in range(n):
+                if (paired >> j) & 1 or r[j].imag > 0 or j == i:
+                    continue
                 d = abs(r[j] - np.conj(r[i]))
-                if d < dist:
-                    best, dist = j, d
-        if best >= 0 and dist <= 1e-6 * abs(r[i]):
-            re = 0.5 * (r[i].real + r[best].real)
-            im = 0.5 * (r[i].imag - r[best].imag)
-            r[i], r[best] = complex(re, im), complex(re, -im)
-            paired[i] = paired[best] = True
+                if d < best:
+                    best, bi, bj = d, i, j
+        if bi < 0 or not best < min(r[bi].imag, -r[bj].imag):
+            break
+        re = 0.5 * (r[bi].real + r[bj].real)
+        im = 0.5 * (r[bi].imag - r[bj].imag)
+        r[bi], r[bj] = complex(re, im), complex(re, -im)
+        paired |= (1 << bi) | (1 << bj)
     for i in range(n):
-        if not paired[i]:
+        if not (paired >> i) & 1:
             r[i] = r[i].real + 0j
 
 

@@ -257,3 +257,13 @@ def test_signal_orders_need_not_be_sorted():
     Y_sorted = fitting._rational_response(*args, [0, 2])[0]
     Y_reversed = fitting._rational_response(*args, [2, 0])[0]
     np.testing.assert_array_equal(Y_reversed[0, ::-1], Y_sorted[0])
+
+
+def test_a_double_complex_pair_stays_complex():
+    # the eigensolver splits each double root by ~sqrt(eps); the halves must still pair up
+    truth = np.array([-1 + 0.015625j, -1 - 0.015625j] * 2)
+    ours = roots_of(np.poly(truth).real)
+    assert (ours.imag != 0).all()
+    assert_exact_symmetry(ours)
+    for r in truth:
+        assert np.abs(ours - r).min() <= 1e-5
