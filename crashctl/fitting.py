@@ -654,7 +654,7 @@ def fit(model, data, *, window="end", objective="crush", weights=None, initial=N
     theta, cost, it1, _ = _levenberg_marquardt(problem, starts, max_iter=3,
                                                stride=max(1, problem.t.size // 300))
     lead = int(np.argmin(cost))
-    theta, cost, it2, normal = _levenberg_marquardt(problem, theta[lead:lead + 1], max_iter=300)
+    theta, cost, it2, normal = _levenberg_marquardt(problem, theta[lead:lead + 1], max_iter=3000)
     iterations = it1 + it2
     best = 0
     if not np.isfinite(cost[best]):

@@ -47,6 +47,19 @@ def test_recovers_known_parameters_with_noise(truth):
     assert result.statistics.rmse == pytest.approx(1e-3, rel=0.05)
 
 
+@pytest.mark.parametrize("truth, v0", [
+    # heavily damped: a slow pole far longer than the record, a long narrow valley
+    # that takes the optimiser some 500 iterations
+    (cc.Hybrid1(k1=87511.64130378341, k2=190168.51592596094, c=158313.5560722,
+                m=726.9316166836566), 12.388368817251576),
+    (cc.Hybrid2(k1=42563.56, k2=417248.33, c=196.74, m=2869.34), 22.075),
+])
+def test_recovery_along_a_narrow_valley(truth, v0):
+    result = cc.fit(truth.name, truth.crash(v0))
+    for k, v in truth.parameters.items():
+        assert result.parameters[k] == pytest.approx(v, rel=1e-6), k
+
+
 def test_two_mass_with_a_given_mass_split():
     truth = TRUTHS[-1]
     result = cc.fit("two-mass", synthetic(truth), mass_split=0.7 / 1.7)
