@@ -297,19 +297,24 @@ def _taylor_where(close, rec, run, t, length):
     P = run.shape[0]
     c = run.mean(axis=1)
     z = run - c[:, None]
-    # h_m(z_1..z_L) by adding one variable at a time
+    # h_m is homogeneous of degree m: h_m(z) t^m = h_m(z / s) (s t)^m, with s the
+    # run's spread, so that neither factor overflows where the series is used
+    # (s t <= |d| t <= 1), however far apart the nodes are
+    s = np.abs(z).max(axis=1)
+    s = np.where(s > 0, s, 1.0)
+    w = z / s[:, None]
     h = np.zeros((P, _TAYLOR_TERMS), complex)
     h[:, 0] = 1.0
+    for var in range(length):
+        h_prev = h.copy()
+        for m in range(1, _TAYLOR_TERMS):
+            h[:, m] = h_prev[:, m] + w[:, var] * h[:, m - 1]
+    st = s[:, None] * t
     with np.errstate(over="ignore", invalid="ignore"):
-        for var in range(length):
-            h_prev = h.copy()
-            for m in range(1, _TAYLOR_TERMS):
-                h[:, m] = h_prev[:, m] + z[:, var] * h[:, m - 1]
         series = np.zeros((P, t.size), complex)
         for m in range(_TAYLOR_TERMS - 1, -1, -1):
-            power = m + length - 1
-            series = series + h[:, m, None] * (t ** power / math.factorial(power))
-        taylor = np.exp(c[:, None] * t) * series
+            series = series * st + h[:, m, None] / math.factorial(m + length - 1)
+        taylor = np.exp(c[:, None] * t) * t ** (length - 1) * series
     return np.where(close, taylor, rec)
 
 

@@ -800,3 +800,15 @@ def test_residues_of_a_very_stiff_model_keep_their_digits(c2):
     ode = C[rows] @ sol.y
     for out in (ref, ode):
         np.testing.assert_allclose(ours, out, rtol=1e-7, atol=1e-8 * np.abs(out).max())
+
+
+def test_divided_differences_of_far_apart_nodes_at_tiny_times():
+    # nodes 2.4e11 apart: at t = 0 and t < 1/|d| the Taylor branch is taken, and
+    # h_m(z) alone would overflow (NaN from inf * 0); the closed form is 0 and
+    # (exp(b t) - exp(a t)) / (b - a)
+    a, b = -2.4e11 + 0j, 0.0 + 0j
+    t = np.array([0.0, 1e-13, 4e-12, 1e-9])
+    g = modal.exp_divided_differences(np.array([[a, b]]), t)[0, 1]
+    ref = (np.exp(b * t) - np.exp(a * t)) / (b - a)
+    np.testing.assert_allclose(g.real, ref.real, rtol=1e-12, atol=0)
+    assert np.isfinite(g).all()
