@@ -187,15 +187,25 @@ class CrashModel:
         A, _, z1, _, _ = self._system
         return modal.modal_response(A, v0 * z1, np.eye(A.shape[0]), t, poles=self.poles())
 
-    def default_time(self, v0, n=_DEFAULT_SAMPLES):
+    def default_time(self, v0, n=None):
         """A time grid [s] from impact through separation and the start of the rebound.
 
         The horizon doubles until the deceleration ends after the maximum
         crush; it then covers 1.25 × the separation time. A model that never
         separates (e.g. an overdamped Maxwell model settling at a permanent
-        crush) is followed until its slowest mode has decayed.
+        crush) is followed until its slowest mode has decayed. By default
+        2001 samples, more where the fastest oscillation would otherwise get
+        fewer than 16 a period (at most 100 001), so that the sampled events
+        start next to the exact ones.
         """
         p = self.poles()
+
+        def grid(span):
+            if n is not None:
+                return np.linspace(0.0, span, n)
+            per_period = 16 * span * np.abs(p.imag).max() / (2 * np.pi)
+            return np.linspace(0.0, span, int(min(max(_DEFAULT_SAMPLES, per_period + 1), 100_001)))
+
         fastest = np.abs(p).max()
         # the structural zero pole (a permanent set) is exactly zero; every other decays
         slowest = np.abs(p[np.abs(p) > 0]).min()
@@ -208,9 +218,9 @@ class CrashModel:
             if i is not None:
                 t_sep, j = separation_time(t, a, start=i)
                 if j is not None:
-                    return np.linspace(0.0, 1.25 * t_sep, n)
+                    return grid(1.25 * t_sep)
             if horizon >= limit:
-                return np.linspace(0.0, horizon, n)
+                return grid(horizon)
             horizon = min(2 * horizon, limit)
 
     def _crash_rows(self, v0, t):

@@ -301,3 +301,16 @@ def test_response_is_time_response_data():
     df = r.to_pandas()
     assert list(df.columns) == ["time", "crush", "velocity", "acceleration"]
     r.plot()
+
+
+def test_the_default_grid_resolves_a_fast_oscillation():
+    # a 2537 rad/s mode over a 2.6 s crash: 2001 samples would see it at 1.3 ms,
+    # half its period, and the sampled peak would start in the wrong lobe
+    params = dict(m1=400.3918136421067, m2=4288.388140712821, k1=2578292070.6141486,
+                  k2=671.5959076857193, c1=1361.9784648896382, c2=13951.350823015915)
+    model = cc.TwoMass(**params)
+    r = model.crash(3.6058097190464324)
+    period = 2 * np.pi / np.abs(model.poles().imag).max()
+    assert r.time[1] - r.time[0] <= period / 15
+    dense = model.crash(3.6058097190464324, t=np.linspace(0.0, 0.01, 200_001))
+    assert r.metrics.peak_deceleration == pytest.approx(-dense.acceleration.min(), rel=1e-6)
