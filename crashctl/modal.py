@@ -29,7 +29,9 @@ import numpy as np
 
 __all__ = ["eigenvalues", "modal_response", "residues", "pole_case", "exp_divided_differences"]
 
-#: relative pole gap below which the Newton (confluent-safe) form is used
+#: how nearly repeated poles may be for the residue expansion: a relative gap
+#: below it, or an eigen-expansion cancelling by more than its inverse, takes the
+#: Newton (confluent-safe) form
 CLUSTER_TOL = 1e-3
 _TAYLOR_TERMS = 30
 _WORKERS = min(4, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
