@@ -355,8 +355,8 @@ def _newton(c, c1, p, K, lo, hi):
     """Zero of Re sum c exp(p t) in [lo, hi] (c1 = c p: its derivative), safeguarded Newton.
 
     Started from the secant through the bracket's ends; stops when a step is
-    below 1e-14 of t or the value is within the rounding of the sum. NaN
-    when [lo, hi] holds no sign change.
+    below 1e-14 of t or the value is within the rounding of the sum at t.
+    NaN when [lo, hi] holds no sign change.
     """
     f_lo = _value(c, p, K, lo)
     f_hi = _value(c, p, K, hi)
@@ -365,24 +365,21 @@ def _newton(c, c1, p, K, lo, hi):
     t = lo - f_lo * (hi - lo) / (f_hi - f_lo) if f_hi != f_lo else 0.5 * (lo + hi)
     if not (lo < t < hi):
         t = 0.5 * (lo + hi)
-    # the sum's rounding at the bracket's start (the terms only decay after it):
-    # below it Newton only dithers
-    noise = 0.0
-    for k in range(K):
-        noise += abs(c[k]) * np.exp(p[k].real * lo)
-    noise *= 64 * _EPS
     for _ in range(NEWTON):
         f = 0.0
         df = 0.0
+        size = 0.0
         for k in range(K):
             e = np.exp(p[k] * t)
             f += (c[k] * e).real
             df += (c1[k] * e).real
+            size += abs(c[k] * e)
         if np.sign(f) == np.sign(f_lo):
             lo, f_lo = t, f
         else:
             hi = t
-        if abs(f) <= noise:
+        # below the sum's rounding at t Newton only dithers
+        if abs(f) <= 64 * _EPS * size:
             return t
         new = t - f / df
         if not (np.isfinite(new) and lo < new < hi):

@@ -91,6 +91,15 @@ def test_stiff_and_soft_extremes_agree_with_crash_metrics(name, params):
         assert float(getattr(res, key)) == pytest.approx(getattr(met, key), rel=1e-6), key
 
 
+def test_an_extremely_overdamped_kelvin_model_finds_its_maximum_crush():
+    # poles 1e14 apart: the velocity's terms are large at the bracket's start and
+    # decay by t_m, so the rounding that stops Newton is measured at the iterate
+    k, c, m = 10.3136111080412, 510579087.0332872, 321.34735319899886
+    res = cc.sweep("kelvin", v0=3.1843765105242077, k=k, c=c, m=m)
+    r1, r2 = np.roots([1.0, c / m, k / m])
+    assert float(res.time_of_max_crush) == pytest.approx(np.log(r2 / r1) / (r1 - r2), rel=1e-9)
+
+
 def test_every_deceleration_maximum_before_separation_is_visited():
     # a lightly damped fast mode puts some 1800 maxima before a late separation
     params = dict(m1=400.0, m2=800.0, k1=5e8, k2=200.0, c1=100.0, c2=50.0)
