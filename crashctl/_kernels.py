@@ -567,28 +567,18 @@ def _set_response(num, den, dnum, dden, t, dt, orders, max_cancellation, Y, J, s
     if not (_finite(num) and _finite(den) and _finite2(dnum) and _finite2(dden)):
         return 2
     monic_roots(den, p)
-    # nearly repeated poles: the terms' initial velocities cancel (and the
-    # Jacobian's, by the square of it); leave the set to the state-space kernel.
-    # They add up to x'(0), the coefficient of s^(n-2) of N (N/D ~ x'(0)/s^2),
-    # known exactly, while their computed sum may be rounding noise itself
-    size = 0.0
-    for k in range(n):
-        _, D1, _ = horner(den, p[k])
-        if D1 == 0:
-            return 1
-        Nv, _, _ = horner(num, p[k])
-        size += abs(Nv / D1 * p[k])
-    initial = abs(num[num.size - n + 1]) if num.size >= n - 1 else 0.0
-    if not size <= max_cancellation * initial:
-        return 1
     top = 0
     for o in orders:
         top = max(top, o)
+    size = 0.0
     for k in range(n):
         pk = p[k]
         D, D1, D2 = horner(den, pk)
+        if D1 == 0:
+            return 1
         Nv, N1, _ = horner(num, pk)
         inv = 1.0 / D1
+        size += abs(Nv * inv * pk)
         po = 1.0 + 0j
         for o in range(top + 1):
             for oi in range(O):
@@ -606,6 +596,13 @@ def _set_response(num, den, dnum, dden, t, dt, orders, max_cancellation, Y, J, s
                 dpo = o * pk ** (o - 1) if o > 0 else 0.0 + 0j
                 acoef[j, oi, k] = po * q * inv * inv
                 bcoef[j, oi, k] = (dpo * q + po * dq) * inv * inv - po * q * D2 * inv * inv * inv
+    # nearly repeated poles: the terms' initial velocities cancel (and the
+    # Jacobian's, by the square of it); leave the set to the state-space kernel.
+    # They add up to x'(0), the coefficient of s^(n-2) of N (N/D ~ x'(0)/s^2),
+    # known exactly, while their computed sum may be rounding noise itself
+    initial = abs(num[num.size - n + 1]) if num.size >= n - 1 else 0.0
+    if not size <= max_cancellation * initial:
+        return 1
     for oi in range(O):
         for i in range(T):
             Y[slot, oi, i] = 0.0

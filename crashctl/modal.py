@@ -99,6 +99,17 @@ def _eigen_expansion(A, z0, poles):
     return V, coef
 
 
+def _expansion_residues(A, z0, C, poles):
+    """Residues (P, n_out, n) of the eigen-expansion of P sets, and the mask of sets
+    where it cannot serve: it cancels by more than 1/CLUSTER_TOL (nearly repeated
+    poles, nearly parallel eigenvectors) or poles coincide. Those need the Newton
+    (confluent-safe) form, whatever the poles' sizes."""
+    V, coef = _eigen_expansion(A, z0, poles)
+    clustered = (_cancellation(coef, z0) > 1 / CLUSTER_TOL) | (_relative_gap(poles) < 1e-9)
+    R = np.einsum("poi,pik->pok", np.asarray(C, dtype=float), V) * coef[:, None, :]
+    return R, clustered
+
+
 def _cancellation(coef, z0):
     """sum |c_i| / |z0| of the eigen-expansion z0 = sum c_i v_i (unit v_i): how much it cancels."""
     size = np.abs(coef).sum(axis=-1)
@@ -362,14 +373,10 @@ def modal_response(A, z0, C, t, poles=None):
     A = A.reshape(-1, n, n)
     poles = eigenvalues(A) if poles is None else np.asarray(poles).reshape(-1, n)
     out = np.empty((A.shape[0], C.shape[-2], t.size))
-    # the eigen-expansion serves unless it cancels (nearly repeated poles: the
-    # eigenvectors nearly parallel), whatever the poles' sizes
-    V, coef = _eigen_expansion(A, z0, poles)
-    clustered = (_cancellation(coef, z0) > 1 / CLUSTER_TOL) | (_relative_gap(poles) < 1e-9)
+    R, clustered = _expansion_residues(A, z0, C, poles)
     fast = np.flatnonzero(~clustered)
     if fast.size:
-        R = np.einsum("poi,pik->pok", C[fast], V[fast]) * coef[fast][:, None, :]
-        _residue_sum(R, poles[fast], t, out, fast)
+        _residue_sum(R[fast], poles[fast], t, out, fast)
     if clustered.any():
         poles_c = _chain_order(poles[clustered])
         vecs = _shifted_products(A[clustered], z0[clustered], poles_c)[:n]

@@ -927,10 +927,10 @@ class CrashResponse(Kinematics):
     def _crush_residues(self):
         """Residues of the measured mass's crush, or None if poles nearly repeat."""
         A, _, _, C, _ = self.model._system
-        poles = self.model.poles()
-        if modal._relative_gap(poles) < modal.CLUSTER_TOL:
-            return None
-        return modal.residues(A, self._z0, C[self.model._crash_output_rows[0]][None], poles)[0]
+        row = C[self.model._crash_output_rows[0]]
+        R, clustered = modal._expansion_residues(A[None], self._z0[None], row[None, None],
+                                                 self.model.poles()[None])
+        return None if clustered[0] else R[0, 0]
 
     def _exact(self, t, order):
         """The `order`-th time derivative of the measured mass's crush at times t (exact)."""

@@ -529,12 +529,14 @@ class _TwoMassPhases:
     def _separation(self, A_u, y_m, k_u):
         """Time after t_m at which x1 first returns to x_p (y1 = 0), exactly."""
         p = modal.eigenvalues(A_u)
-        if modal._relative_gap(p, np.abs(A_u).sum(axis=1).max()) < modal.CLUSTER_TOL:
+        R, clustered = modal._expansion_residues(A_u[None], np.asarray(y_m, float)[None],
+                                                 np.eye(4)[None, :1], p[None])
+        if clustered[0]:
             def y1(tau):
                 return self.states(A_u, y_m, np.atleast_1d(tau))[0]
         else:
             # the residue expansion of x1 - x_p, evaluated without the kernel's overhead
-            R = modal.residues(A_u, y_m, np.eye(4)[:1], p)[0]
+            R = R[0, 0]
 
             def y1(tau):
                 return (R * np.exp(np.multiply.outer(np.atleast_1d(tau), p))).real.sum(axis=-1)

@@ -799,7 +799,7 @@ def test_residues_of_a_very_stiff_model_keep_their_digits(c2):
     assert sol.success, sol.message
     ode = C[rows] @ sol.y
     for out in (ref, ode):
-        np.testing.assert_allclose(ours, out, rtol=1e-7, atol=1e-8 * np.abs(out).max())
+        np.testing.assert_allclose(ours, out, rtol=1e-8, atol=1e-9 * np.abs(out).max())
 
 
 def test_divided_differences_of_far_apart_nodes_at_tiny_times():
