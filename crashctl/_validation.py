@@ -4,6 +4,8 @@ import numbers
 
 import numpy as np
 
+from .errors import ModelError
+
 
 def positive_scalar(name, value):
     """Return `value` as a float, or raise naming `name` if it is not a finite positive number."""
@@ -11,7 +13,7 @@ def positive_scalar(name, value):
         raise TypeError(f"{name} must be a real number, got {value!r} of type {type(value).__name__}")
     value = float(value)
     if not np.isfinite(value) or value <= 0.0:
-        raise ValueError(f"{name} must be a finite positive number, got {value!r}")
+        raise ModelError(f"{name} must be a finite positive number, got {value!r}")
     return value
 
 
@@ -24,7 +26,7 @@ def positive_array(name, value):
     bad = ~(np.isfinite(arr) & (arr > 0))
     if bad.any():
         first = arr[bad].flat[0]
-        raise ValueError(f"{name} must be finite and positive everywhere; "
+        raise ModelError(f"{name} must be finite and positive everywhere; "
                          f"{int(bad.sum())} value(s) are not, e.g. {first!r}")
     return arr
 

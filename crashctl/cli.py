@@ -416,7 +416,7 @@ def _build_model(name, args, what):
 
 def _simulate_dict(model, response):
     d = {"model": model.name, "parameters": model.parameters,
-         "coefficients": list(model.coefficients) if hasattr(model, "coefficients") else None,
+         "coefficients": None if model.coefficients is None else list(model.coefficients),
          "v0": response.v0, "v0_kmh": to_kmh(response.v0),
          "poles": [[p.real, p.imag] for p in model.poles()], "pole_case": model.pole_case,
          "metrics": response.metrics.as_dict(),

@@ -24,7 +24,8 @@ import numpy as np
 
 from . import modal
 from .kinematics import Kinematics
-from .models import Hybrid1, Hybrid2, TwoMass, _Hybrid, get_model
+from .errors import FitError
+from .models import get_model
 from .sweep import model_metrics
 from .units import G0
 
@@ -166,14 +167,20 @@ class _Problem:
         else:
             self.scale = np.array([weights[s] / max(np.sqrt(np.mean(getattr(data, s) ** 2)), 1e-300)
                                    for s in self.signals])
-        names = [n for n in cls.parameter_names() if n not in ("m", "m1", "m2")]
-        self.fit_split = cls is TwoMass and mass_split is None
+        specs = cls.parameter_specs()
+        names = [s.name for s in specs if not s.fixed]
+        self.roles = {s.name: s.role for s in specs}
+        # the test gives the total mass; where a model has two, their split is fitted
+        self.masses = cls.parameters_with_role("mass")
+        self.fit_split = len(self.masses) == 2 and mass_split is None
         self.mass_split = mass_split
+        self.split_name = f"{self.masses[0]}/M" if len(self.masses) == 2 else None
         if self.fit_split:
-            names.append("m1/M")
+            names.append(self.split_name)
+            self.roles[self.split_name] = "split"
         self.names = names
-        lo, hi = zip(*[(np.log(0.02 / 0.98), np.log(0.98 / 0.02)) if n == "m1/M" else _LOG_BOUNDS
-                       for n in names])
+        lo, hi = zip(*[(np.log(0.02 / 0.98), np.log(0.98 / 0.02)) if n == self.split_name
+                       else _LOG_BOUNDS for n in names])
         self.lower, self.upper = np.array(lo), np.array(hi)
         P = len(names)
         self._steps = np.concatenate([np.zeros((1, P)), np.eye(P)]) * (1j * _STEP)
@@ -183,17 +190,17 @@ class _Problem:
         """Model parameters for free log-parameters theta (..., p) (complex allowed)."""
         p = {}
         for j, name in enumerate(self.names):
-            if name == "m1/M":
+            if name == self.split_name:
                 s = 1.0 / (1.0 + np.exp(-theta[..., j]))
-                p["m1"], p["m2"] = self.mass * s, self.mass * (1 - s)
+                p[self.masses[0]], p[self.masses[1]] = self.mass * s, self.mass * (1 - s)
             else:
                 p[name] = np.exp(theta[..., j])
         ones = np.ones(theta.shape[:-1])
-        if self.cls is TwoMass and not self.fit_split:
-            p["m1"] = self.mass * self.mass_split * ones
-            p["m2"] = self.mass * (1 - self.mass_split) * ones
-        elif self.cls is not TwoMass:
-            p["m"] = self.mass * ones
+        if len(self.masses) == 2 and not self.fit_split:
+            p[self.masses[0]] = self.mass * self.mass_split * ones
+            p[self.masses[1]] = self.mass * (1 - self.mass_split) * ones
+        elif len(self.masses) == 1:
+            p[self.masses[0]] = self.mass * ones
         return p
 
     def _polynomials(self, theta, jacobian):
@@ -364,9 +371,10 @@ def _candidates(problem, test_metrics):
     per_axis = {1: 41, 2: 9, 3: 5}.get(len(problem.names), 4)
     axes = []
     for name in problem.names:
-        if name == "m1/M":
+        role = problem.roles[name]
+        if role == "split":
             axes.append(np.log(np.array([0.15, 0.3, 0.5]) / np.array([0.85, 0.7, 0.5])))
-        elif name.startswith("k"):
+        elif role == "stiffness":
             axes.append(np.log(k0 * np.logspace(-2 if per_axis > 9 else -1.5,
                                                 2 if per_axis > 9 else 1.5, per_axis)))
         else:
@@ -374,8 +382,9 @@ def _candidates(problem, test_metrics):
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(axes))
     kelvin = []
     for name in problem.names:
-        kelvin.append(np.log(0.3 / 0.7) if name == "m1/M" else np.log(k0 if name.startswith("k")
-                                                                        else max(c0, 1e-3)))
+        role = problem.roles[name]
+        kelvin.append(np.log(0.3 / 0.7) if role == "split"
+                      else np.log(k0 if role == "stiffness" else max(c0, 1e-3)))
     return np.vstack([kelvin, grid])
 
 
@@ -476,10 +485,10 @@ class FitResult:
                  f"(window {self.window_rule!r}, objective "
                  + ", ".join(f"{k} {v:g}" for k, v in self.objective.items()) + ")"]
         lines.append("parameters:")
-        units = {"k": "N/m", "c": "N·s/m", "m": "kg", "x": "m"}
+        units = {spec.name: spec.unit for spec in self.model.parameter_specs()}
         for k, v in self.parameters.items():
             se = self.standard_errors.get(k)
-            unit = units.get(k[0], "")
+            unit = units.get(k, "")
             lines.append(f"  {k:>4} = {v:12.6g} {unit:6}" + (f" ± {se:.3g}" if se is not None else ""))
         if self.coefficients is not None:
             lines.append("coefficients: " + ", ".join(f"{n} = {c:.6g}" for n, c in
@@ -631,8 +640,13 @@ def fit(model, data, *, window="end", objective="crush", weights=None, initial=N
     mass = mass if mass is not None else kin.mass
     if mass is None:
         raise ValueError("the test has no mass; give mass= (kg)")
-    if cls is TwoMass and mass_split is not None and not 0 < float(mass_split) < 1:
-        raise ValueError(f"mass_split is m1/(m1+m2) and must lie strictly between 0 and 1, got {mass_split!r}")
+    masses = cls.parameters_with_role("mass")
+    if mass_split is not None and len(masses) != 2:
+        raise FitError(f"mass_split applies to models with two masses; {cls.__name__} has "
+                       f"{len(masses)}")
+    if mass_split is not None and not 0 < float(mass_split) < 1:
+        raise FitError(f"mass_split is {masses[0]}/({' + '.join(masses)}) and must lie strictly "
+                       f"between 0 and 1, got {mass_split!r}")
     if not np.isfinite(v0) or v0 <= 0:
         raise ValueError(f"v0 must be a finite positive impact speed in m/s, got {v0!r}")
     weights = _objective(objective, weights)
@@ -710,7 +724,7 @@ def fit_two_phase(loading, data, *, mass=None, v0=None, initial=None):
     """
     from scipy.optimize import least_squares
 
-    from .unloading import TwoPhase
+    from .models import TwoPhase
 
     cls = get_model(loading)
     kin = _as_kinematics(data)
@@ -725,14 +739,14 @@ def fit_two_phase(loading, data, *, mass=None, v0=None, initial=None):
     sx = max(np.sqrt(np.mean(seg.crush ** 2)), 1e-12)
     sv = max(np.sqrt(np.mean(seg.velocity ** 2)), 1e-12)
     m = law.total_mass
-    if isinstance(law, TwoMass):
+    if law.unloads == "front":
         # the front element unloads: x_p and the energy returned refer to the front crush x1
         t_m = law.crash(v0).metrics.time_of_max_crush
         A, _, z1, _, _ = law._system
         z_m = modal.modal_response(A, v0 * z1, np.eye(4), np.array([t_m]))[:, 0]
         C, F_m = z_m[0], law.k1 * z_m[0] + law.c1 * z_m[1]
         stored = 0.5 * law.k1 * C ** 2
-        from .unloading import _TwoMassPhases
+        from .models.twophase import _TwoMassPhases
         # only the loading law's matrices are used; the unloading law is the trial's
         phases = _TwoMassPhases(TwoPhase(law, k_u=1.0, x_p=0.0))
         A_f = phases.unloading_matrix(0.0)
@@ -751,7 +765,7 @@ def fit_two_phase(loading, data, *, mass=None, v0=None, initial=None):
 
     def residuals(q):
         k_u, x_p = unloading(q)
-        if isinstance(law, TwoMass):
+        if law.unloads == "front":
             try:
                 A_u, off, tau_s, z_s = phases.unloading_law(z_m, k_u, x_p)
             except ValueError:  # no separation: far from the data
@@ -774,7 +788,7 @@ def fit_two_phase(loading, data, *, mass=None, v0=None, initial=None):
     # starts: force continuity at a few permanent sets, and the test's rebound energy
     r_test = np.clip(0.5 * m * kin.metrics.rebound_velocity ** 2 / stored, 1e-4, 0.999)
     starts = []
-    for s0 in ((0.8,) if isinstance(law, TwoMass) else (0.5, 0.8, 0.95)):
+    for s0 in ((0.8,) if law.unloads == "front" else (0.5, 0.8, 0.95)):
         r_cont = np.clip(0.5 * F_m * (1 - s0) * C / stored, 1e-4, 0.999)
         for r0 in (r_test, r_cont):
             starts.append([np.log(s0 / (1 - s0)), np.log(r0 / (1 - r0))])
@@ -823,8 +837,8 @@ def fit_two_phase(loading, data, *, mass=None, v0=None, initial=None):
 def _initial_theta(problem, initial):
     row = []
     for name in problem.names:
-        if name == "m1/M":
-            m1 = initial.get("m1")
+        if name == problem.split_name:
+            m1 = initial.get(problem.masses[0])
             if m1 is None:
                 row.append(np.log(0.3 / 0.7))
             else:
@@ -855,17 +869,16 @@ def _result(cls, problem, theta, cost, normal, kin, seg, window, rule, weights, 
         se_theta = np.full(p, np.nan)
     se = {}
     for j, name in enumerate(problem.names):
-        if name == "m1/M":
-            s = params["m1"] / problem.mass
-            se["m1"] = se["m2"] = problem.mass * s * (1 - s) * se_theta[j]
+        if name == problem.split_name:
+            s = params[problem.masses[0]] / problem.mass
+            se[problem.masses[0]] = se[problem.masses[1]] = problem.mass * s * (1 - s) * se_theta[j]
         else:
             se[name] = params[name] * se_theta[j]
     notes = []
     for j, name in enumerate(problem.names):
         if theta[j] <= _LOG_BOUNDS[0] + 1e-6 or theta[j] >= _LOG_BOUNDS[1] - 1e-6:
             notes.append(f"{name} ran to its search bound ({params.get(name, np.nan):.3g})")
-    if isinstance(model, _Hybrid):
-        notes += _hybrid_limits(model)
+    notes += model.fit_notes()
 
     response = model.crash(problem.v0, t=kin.time)
     inside = (kin.time >= seg.time[0]) & (kin.time <= seg.time[-1])
@@ -882,13 +895,10 @@ def _result(cls, problem, theta, cost, normal, kin, seg, window, rule, weights, 
         a, b = getattr(test_m, key), model_m[key]
         err = 100 * (b - a) / abs(a) if np.isfinite(a) and np.isfinite(b) and a != 0 else np.nan
         metrics[key] = {"test": float(a), "model": float(b), "error_percent": float(err)}
-    coefficients = getattr(model, "coefficients", None)
-    h1 = h2 = None
-    constraints = {}
-    if isinstance(model, _Hybrid):
-        h1 = model if isinstance(model, Hybrid1) else model.equivalent()
-        h2 = model if isinstance(model, Hybrid2) else model.equivalent()
-        constraints = model.constraints
+    coefficients = model.coefficients
+    equivalents = model.equivalents()
+    h1, h2 = equivalents.get("hybrid1"), equivalents.get("hybrid2")
+    constraints = model.constraints
     return FitResult(model=model, parameters=params, standard_errors=se, statistics=stats["crush"],
                      contact_statistics=_contact_gof(kin, response, p),
                      statistics_by_signal=stats, window=tuple(window), window_rule=rule,
@@ -908,20 +918,6 @@ def _gof(y, yhat, p):
     if np.ptp(y) == 0:
         return GoodnessOfFit(float(np.sum((y - yhat) ** 2)), np.nan, np.nan, np.nan, y.size, p)
     return goodness_of_fit(y, yhat, p)
-
-
-def _hybrid_limits(model):
-    """Say when a fitted hybrid is close to a two-element model (in hybrid-1 terms)."""
-    h1 = model if isinstance(model, Hybrid1) else model.equivalent()
-    if h1.k2 / h1.c > 1e2 * np.sqrt(h1.k1 / h1.m):
-        # the arm's relaxation is much faster than the structure's motion: a damper
-        return [f"k2/c = {h1.k2 / h1.c:.3g} 1/s is fast against the structure "
-                f"(√(k1/m) = {np.sqrt(h1.k1 / h1.m):.3g} 1/s): the Maxwell arm acts as a plain "
-                "damper and the hybrid degenerates to a Kelvin model (k1, c)"]
-    if h1.k1 < 1e-3 * h1.k2:
-        return [f"k1 → 0 (k1/k2 = {h1.k1 / h1.k2:.2g} in hybrid 1): the hybrid degenerates to a "
-                "Maxwell model (k2, c)"]
-    return []
 
 
 # ---------------------------------------------------------------------------

@@ -34,35 +34,13 @@ from pathlib import Path, PurePosixPath
 
 import numpy as np
 
+from .errors import CrashDataError
 from ._validation import positive_scalar
 from .pulse import UNIFORM_TOLERANCE, ChannelInfo, Pulse, uniform_grid_deviation
 from .units import G0, kmh, parse_quantity
 
 __all__ = ["CrashDataError", "read_nhtsa", "read_mme", "write_mme", "read_csv", "read_test",
            "prepare_test", "BUILTIN"]
-
-
-class CrashDataError(ValueError):
-    """Malformed or unsuitable crash-test data.
-
-    Attributes
-    ----------
-    path : str or None
-        The file (or archive member, ``archive.zip!member``) at fault.
-    line : int or None
-        The 1-based line number, where there is one.
-    reason : str
-        The message without the location.
-    """
-
-    def __init__(self, reason, path=None, line=None):
-        self.reason = reason
-        self.path = None if path is None else str(path)
-        self.line = line
-        where = self.path or ""
-        if line is not None:
-            where = f"{where}, line {line}" if where else f"line {line}"
-        super().__init__(f"{where}: {reason}" if where else reason)
 
 
 class _MissingFileError(CrashDataError, FileNotFoundError):

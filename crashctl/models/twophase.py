@@ -16,16 +16,19 @@ x_p = 0 with continuity unloads along the secant F_m / C, for a spring-mass
 loading law its own stiffness (e = 1).
 """
 
+import dataclasses
 from dataclasses import dataclass
 from functools import cached_property
 
 import control as ct
 import numpy as np
 
-from . import modal
-from ._validation import positive_scalar, time_array
-from .kinematics import Kinematics
-from .models import CrashModel, TwoMass
+from .. import modal
+from .._validation import positive_scalar, time_array
+from ..kinematics import Kinematics
+from ..errors import ModelError
+from .base import ROLES, CrashModel, Parameter
+from .registry import TWO_PHASE_SUFFIX
 
 __all__ = ["TwoPhase", "TwoPhaseResponse"]
 
@@ -38,20 +41,20 @@ def _resolve_law(k_u, x_p, crush, force, stored, what):
     names that deflection in the messages.
     """
     if x_p is not None and not x_p < crush:
-        raise ValueError(f"x_p = {x_p:g} m must lie below {what} = {crush:.6g} m")
+        raise ModelError(f"x_p = {x_p:g} m must lie below {what} = {crush:.6g} m")
     if k_u is None:
         k_u = force / (crush - x_p)
         if not k_u > 0:
-            raise ValueError(f"the force at maximum crush is {force:.6g} N: no positive "
+            raise ModelError(f"the force at maximum crush is {force:.6g} N: no positive "
                              "unloading stiffness continues it")
     elif x_p is None:
         x_p = crush - force / k_u
         if x_p < 0:
-            raise ValueError(f"k_u = {k_u:g} N/m continues the force {force:.6g} N at maximum "
+            raise ModelError(f"k_u = {k_u:g} N/m continues the force {force:.6g} N at maximum "
                              f"crush only with x_p = {x_p:.4g} m < 0; give a stiffer k_u "
                              f"(>= {force / crush:.6g} N/m) or x_p")
     if 0.5 * k_u * (crush - x_p) ** 2 > stored * (1 + 1e-9):
-        raise ValueError(f"k_u = {k_u:.6g} N/m about x_p = {x_p:.6g} m would return "
+        raise ModelError(f"k_u = {k_u:.6g} N/m about x_p = {x_p:.6g} m would return "
                          f"{0.5 * k_u * (crush - x_p) ** 2:.6g} J, more than the {stored:.6g} J "
                          "the loading law stores at maximum crush")
     return k_u, x_p
@@ -90,21 +93,27 @@ class TwoPhase:
     plastic: bool = False
 
     def __post_init__(self):
+        if self.is_template:
+            if self.k_u is not None or self.x_p is not None or self.plastic:
+                raise ModelError(f"TwoPhase({self.loading.__name__}) is a model family to fit; "
+                                 "an unloading law needs a loading model with its parameters")
+            return
         if not isinstance(self.loading, CrashModel):
-            raise TypeError(f"loading must be a crashctl model, got {type(self.loading).__name__}")
+            raise TypeError(f"loading must be a crashctl model or model class, "
+                            f"got {type(self.loading).__name__}")
         if self.plastic:
-            if isinstance(self.loading, TwoMass):
-                raise ValueError("purely plastic unloading is defined for single-mass loading "
+            if self.loading.unloads == "front":
+                raise ModelError("purely plastic unloading is defined for single-mass loading "
                                  "laws; give a two-mass loading law k_u or x_p")
             return
         if self.k_u is None and self.x_p is None:
-            raise ValueError("give k_u (N/m) or x_p (m), or both; the one left out follows "
+            raise ModelError("give k_u (N/m) or x_p (m), or both; the one left out follows "
                              "from force continuity at maximum crush")
         if self.k_u is not None:
             object.__setattr__(self, "k_u", positive_scalar("k_u", self.k_u))
         if self.x_p is not None:
             if isinstance(self.x_p, bool) or not np.isfinite(float(self.x_p)) or float(self.x_p) < 0:
-                raise ValueError(f"x_p must be a finite crush >= 0 m, got {self.x_p!r}")
+                raise ModelError(f"x_p must be a finite crush >= 0 m, got {self.x_p!r}")
             object.__setattr__(self, "x_p", float(self.x_p))
 
     @classmethod
@@ -118,8 +127,31 @@ class TwoPhase:
         return cls(loading, x_p=0.0)
 
     @property
+    def is_template(self):
+        """Whether this names a family to fit (a loading-law class) rather than a model."""
+        return isinstance(self.loading, type) and issubclass(self.loading, CrashModel)
+
+    @property
     def name(self):
-        return f"{self.loading.name}+unloading"
+        return f"{self.loading.name}{TWO_PHASE_SUFFIX}"
+
+    def replace(self, **changes):
+        """A new, validated two-phase model with some parameters changed.
+
+        ``k_u``, ``x_p`` change the unloading law; any other name changes the
+        loading law (``replace(m=...)`` puts the structure into a heavier or
+        lighter car and keeps the unloading law).
+
+        Examples
+        --------
+        >>> import crashctl as cc
+        >>> car = cc.TwoPhase(cc.Kelvin(k=4e5, c=2.5e4, m=1500.0), k_u=2e6)
+        >>> car.replace(m=1800.0).loading.m
+        1800.0
+        """
+        own = {k: changes.pop(k) for k in ("k_u", "x_p") if k in changes}
+        loading = self.loading.replace(**changes) if changes else self.loading
+        return dataclasses.replace(self, loading=loading, **own)
 
     @property
     def m(self):
@@ -132,7 +164,13 @@ class TwoPhase:
 
     @property
     def _two_mass(self):
-        return isinstance(self.loading, TwoMass)
+        return self.loading.unloads == "front"
+
+    def parameter_specs(self):
+        """The loading law's declared parameters, then the unloading law's ``k_u``, ``x_p``."""
+        return (*self.loading.parameter_specs(),
+                Parameter("k_u", "stiffness", ROLES["stiffness"], "the unloading stiffness"),
+                Parameter("x_p", "other", "m", "the permanent crush", lower=0.0))
 
     @property
     def parameters(self):
@@ -142,6 +180,8 @@ class TwoPhase:
         return out
 
     def __repr__(self):
+        if self.is_template:
+            return f"TwoPhase({self.loading.__name__})"
         law = "plastic" if self.plastic else ", ".join(
             f"{k}={v:.6g}" for k, v in (("k_u", self.k_u), ("x_p", self.x_p)) if v is not None)
         return f"TwoPhase({self.loading!r}, {law})"
@@ -163,7 +203,7 @@ class TwoPhase:
         met = self.loading.crash(v0).metrics
         t_m, C = met.time_of_max_crush, met.max_crush
         if not np.isfinite(t_m):
-            raise ValueError(f"{self.loading!r} never stops at v0 = {v0:g} m/s: there is no "
+            raise ModelError(f"{self.loading!r} never stops at v0 = {v0:g} m/s: there is no "
                              "maximum crush to unload from")
         resp = self.loading.crash(v0, t=np.array([0.0, t_m]))
         F_m = -self.m * float(resp._exact(t_m, 2)[0])
@@ -191,10 +231,12 @@ class TwoPhase:
         -------
         TwoPhaseResponse
         """
+        if self.is_template:
+            raise ModelError(f"{self!r} has no parameters to simulate; fit it or give a loading model")
         v0 = positive_scalar("v0", v0)
         t = self.default_time(v0) if t is None else time_array(t)
         if t[0] < 0:
-            raise ValueError(f"crash times must be >= 0, got t[0] = {t[0]}")
+            raise ModelError(f"crash times must be >= 0, got t[0] = {t[0]}")
         return TwoPhaseResponse(self, v0, t)
 
     def evaluate(self, v0, t, switch=None):
@@ -264,7 +306,7 @@ class TwoPhase:
             if self.k_u is not None and self.x_p is not None:
                 law = (self.k_u, self.x_p)
             elif v0 is None:
-                raise ValueError("this unloading law follows from force continuity at the impact "
+                raise ModelError("this unloading law follows from force continuity at the impact "
                                  "speed: give v0 to nlsys")
             else:
                 sw = self.switch(v0)
@@ -309,7 +351,7 @@ class TwoPhase:
         if self.k_u is not None and self.x_p is not None:
             k_u, x_p = self.k_u, self.x_p
         elif v0 is None:
-            raise ValueError("this unloading law follows from force continuity at the impact "
+            raise ModelError("this unloading law follows from force continuity at the impact "
                              "speed: give v0 to nlsys")
         else:
             sw = self.switch(v0)
@@ -371,7 +413,7 @@ class TwoPhaseResponse(Kinematics):
         m = Kinematics.metrics.func(self)
         s = self.switch
         if self.model._two_mass:
-            from .metrics import _peak
+            from ..metrics import _peak
 
             e = abs(s["v_rebound"]) / self.v0
             contact = self.time <= s["t_sep"]
@@ -508,7 +550,7 @@ class _TwoMassPhases:
         met = tm.crash(v0).metrics
         t_m, C = met.time_of_max_crush, met.max_crush
         if not np.isfinite(t_m):
-            raise ValueError(f"{tm!r} never stops at v0 = {v0:g} m/s: there is no maximum crush "
+            raise ModelError(f"{tm!r} never stops at v0 = {v0:g} m/s: there is no maximum crush "
                              "to unload from")
         z_m = self.states(self.A, v0 * self.z1, [t_m])[:, 0]
         x1m, v1m = z_m[0], z_m[1]
@@ -516,7 +558,7 @@ class _TwoMassPhases:
         stored = 0.5 * tm.k1 * x1m ** 2
         model = self.model
         if model.plastic:
-            raise ValueError("purely plastic unloading is defined for single-mass loading laws; "
+            raise ModelError("purely plastic unloading is defined for single-mass loading laws; "
                              "give a two-mass loading law k_u or x_p")
         k_u, x_p = _resolve_law(model.k_u, model.x_p, x1m, F_m, stored,
                                 f"the front crush x1 at the maximum crush of m2 (v0 = {v0:g} m/s)")
@@ -550,7 +592,7 @@ class _TwoMassPhases:
                 lo, hi = tau[hit[0]], tau[hit[0] + 1]
                 break
             if horizon >= limit:
-                raise ValueError("the front never returns to its permanent crush x_p: no "
+                raise ModelError("the front never returns to its permanent crush x_p: no "
                                  "separation (the coupling holds the car against the barrier)")
             horizon *= 2
         for _ in range(60):  # bisection: the first crossing of one grid step, to 2^-60 of it

@@ -1,0 +1,113 @@
+"""The registry of models: names and aliases to classes, filled by registration.
+
+A model class registers itself when it is defined (a subclass of
+`crashctl.CrashModel` with a ``name``); `get_model` looks names up, and
+`resolve` turns any model specification a user may give — a name, an
+alias, a class, an instance, a ``"<name>+unloading"`` string or a
+`crashctl.TwoPhase` — into the one object fitting and the command line use.
+The ``+unloading`` suffix is parsed here and nowhere else.
+"""
+
+from collections.abc import Mapping
+
+from ..errors import ModelError
+
+__all__ = ["MODELS", "get_model", "resolve", "TWO_PHASE_SUFFIX"]
+
+TWO_PHASE_SUFFIX = "+unloading"
+
+
+def _key(name):
+    return str(name).strip().lower().replace("_", "-").replace(" ", "-")
+
+
+class ModelRegistry(Mapping):
+    """Model classes by name; aliases are looked up too, iteration gives the names.
+
+    Examples
+    --------
+    >>> import crashctl as cc
+    >>> cc.MODELS["Hybrid_1"] is cc.Hybrid1
+    True
+    >>> "kelvin" in cc.MODELS
+    True
+    """
+
+    def __init__(self):
+        self._classes = {}
+        self._aliases = {}
+
+    def register(self, cls):
+        """Add a model class under its ``name`` and ``aliases``."""
+        name = _key(cls.name)
+        for key in (name, *(_key(a) for a in cls.aliases)):
+            owner = self._aliases.get(key)
+            if owner is not None and owner != name:
+                raise ModelError(f"model name {key!r} of {cls.__name__} is taken by {owner!r}")
+            self._aliases[key] = name
+        # the compact spelling of a hyphenated name ("twomass") is an alias too
+        self._aliases.setdefault(name.replace("-", ""), name)
+        self._classes[name] = cls
+        return cls
+
+    def __getitem__(self, name):
+        key = self._aliases.get(_key(name))
+        if key is None:
+            raise KeyError(name)
+        return self._classes[key]
+
+    def __iter__(self):
+        return iter(self._classes)
+
+    def __len__(self):
+        return len(self._classes)
+
+    def __repr__(self):
+        return f"ModelRegistry({', '.join(self._classes)})"
+
+
+MODELS = ModelRegistry()
+
+
+def get_model(model):
+    """Return the model class for a class, an instance or a name such as ``"hybrid1"``.
+
+    Examples
+    --------
+    >>> get_model("kelvin").__name__
+    'Kelvin'
+    """
+    from .base import CrashModel
+
+    if isinstance(model, type) and issubclass(model, CrashModel) and model in MODELS.values():
+        return model
+    if isinstance(model, CrashModel):
+        return type(model)
+    try:
+        return MODELS[model]
+    except (KeyError, TypeError):
+        raise ModelError(f"unknown model {model!r}; expected one of {', '.join(MODELS)}") from None
+
+
+def resolve(spec):
+    """A model class, or a `crashctl.TwoPhase` template, for any model specification.
+
+    Examples
+    --------
+    >>> resolve("kelvin+unloading")
+    TwoPhase(Kelvin)
+    >>> resolve("hybrid-1").__name__
+    'Hybrid1'
+    """
+    from .twophase import TwoPhase
+
+    if isinstance(spec, TwoPhase):
+        return spec
+    if isinstance(spec, str) and _key(spec).endswith(TWO_PHASE_SUFFIX):
+        return TwoPhase(get_model(_key(spec)[:-len(TWO_PHASE_SUFFIX)]))
+    return get_model(spec)
+
+
+def spec_name(spec):
+    """The canonical name of a model specification (``"hybrid1+unloading"``, ``"two-mass"``)."""
+    return resolve(spec).name

@@ -1,0 +1,184 @@
+"""The exact crash response of a linear model: kinematics, metrics, energies."""
+
+import dataclasses
+from functools import cached_property
+
+import numpy as np
+
+from .. import modal
+from ..kinematics import Kinematics
+
+__all__ = ["CrashResponse"]
+
+
+class CrashResponse(Kinematics):
+    """Exact crash response of a model: kinematics, metrics and energies.
+
+    A `crashctl.Kinematics` (so ``.plot()``, ``.to_pandas()``, ``.metrics``,
+    ``.max_crush``, ...) with the model's states and energy bookkeeping.
+
+    Attributes
+    ----------
+    model : CrashModel
+    model_states : ndarray, shape (n_states, T)
+        The physical states (named by ``model.state_names``).
+    """
+
+    def __init__(self, model, v0, t):
+        A, _, z1, C, _ = model._system
+        states = model._free_states(v0, t)
+        rows = C[list(model._crash_output_rows)] @ states
+        extra = model.response_extras(rows)
+        super().__init__(t, rows[0], rows[1], rows[2], v0=v0, mass=model.total_mass, extra=extra,
+                         title=f"Crash response of {model!r}", sysname=model.name)
+        self.model = model
+        self.model_states = states
+        self._z0 = v0 * z1
+
+    @cached_property
+    def _crush_residues(self):
+        """Residues of the measured mass's crush, or None if poles nearly repeat."""
+        A, _, _, C, _ = self.model._system
+        row = C[self.model._crash_output_rows[0]]
+        R, clustered = modal._expansion_residues(A[None], self._z0[None], row[None, None],
+                                                 self.model.poles()[None])
+        return None if clustered[0] else R[0, 0]
+
+    def _exact(self, t, order):
+        """The `order`-th time derivative of the measured mass's crush at times t (exact)."""
+        t = np.atleast_1d(np.asarray(t, float))
+        poles = self.model.poles()
+        R = self._crush_residues
+        if R is not None:
+            return (R * poles ** order * np.exp(np.multiply.outer(t, poles))).real.sum(axis=-1)
+        A, _, _, C, _ = self.model._system
+        row = C[self.model._crash_output_rows[0]]
+        for _ in range(order):
+            row = row @ A
+        return modal.modal_response(A, self._z0, row[None], t, poles=poles)[0]
+
+    def _zero(self, order, i, guess):
+        """Zero of the `order`-th derivative next to samples i, i + 1 (Newton, bisection-safe).
+
+        The bracket is widened by a sample on each side, since the sampled
+        sign change can sit on a sample whose exact value has the other sign.
+        """
+        t = self.time
+        lo, hi = t[max(i - 1, 0)], t[min(i + 2, t.size - 1)]
+        f_lo, f_hi = self._exact([lo, hi], order)
+        if np.sign(f_lo) == np.sign(f_hi):
+            return guess
+        x = guess if lo < guess < hi else 0.5 * (lo + hi)
+        # below the rounding of the modal sum Newton only dithers
+        R = self._crush_residues
+        if R is not None:
+            poles = self.model.poles()
+            noise = 4 * np.finfo(float).eps * float(
+                np.abs(R * poles ** order * np.exp(poles * lo)).sum())
+        else:
+            noise = 4 * np.finfo(float).eps * max(abs(f_lo), abs(f_hi))
+        for _ in range(60):
+            f, df = self._exact(x, order)[0], self._exact(x, order + 1)[0]
+            if abs(f) <= noise:
+                return x
+            if np.sign(f) == np.sign(f_lo):
+                lo, f_lo = x, f
+            else:
+                hi = x
+            new = x - f / df if df != 0 else 0.5 * (lo + hi)
+            if not lo < new < hi:
+                new = 0.5 * (lo + hi)
+            if abs(new - x) <= 1e-15 * abs(x):
+                return new
+            x = new
+        return x
+
+    @cached_property
+    def metrics(self):
+        """Crash metrics with every event refined on the exact solution.
+
+        The events are first located between samples (as for a measured
+        pulse), then the velocity zero, the end of deceleration and the jerk
+        zero at the peak deceleration are found by Newton steps on the modal
+        solution itself, so the metrics do not depend on the time grid.
+        """
+        m = Kinematics.metrics.func(self)
+        t = self.time
+        if not np.isfinite(m.time_of_max_crush):
+            return m
+        i = min(int(np.searchsorted(t, m.time_of_max_crush)) - 1, t.size - 2)
+        t_m = self._zero(1, i, m.time_of_max_crush)
+        changes = {"time_of_max_crush": t_m, "max_crush": float(self._exact(t_m, 0)[0])}
+        stop = t.size
+        if np.isfinite(m.separation_time):
+            j = min(int(np.searchsorted(t, m.separation_time)) - 1, t.size - 2)
+            t_s = self._zero(2, j, m.separation_time)
+            v_r = float(self._exact(t_s, 1)[0])
+            e = abs(v_r) / self.v0
+            changes.update(separation_time=t_s, rebound_velocity=v_r, restitution=e,
+                           delta_v=self.v0 + abs(v_r), mean_deceleration=(self.v0 + abs(v_r)) / t_s)
+            if self.mass is not None:
+                changes["energy_dissipated"] = (1 - e * e) * m.energy_absorbed
+            stop = j + 2
+        k = int(np.argmin(self.acceleration[:stop]))
+        if 0 < k < stop - 1:
+            jerk = self._exact([t[k - 1], t[k + 1]], 3)
+            if jerk[0] < 0 < jerk[1]:
+                t_p = self._zero(3, k, t[k])
+                changes.update(time_of_peak_deceleration=t_p,
+                               peak_deceleration=float(-self._exact(t_p, 2)[0]))
+        return dataclasses.replace(m, **changes)
+
+    @cached_property
+    def _energies(self):
+        model = self.model
+        p = {k: np.float64(v) for k, v in model.parameters.items()}
+        springs, dampers = model._elements(p)
+        A = model._system[0]
+        stored = {name: 0.5 * k * (s @ self.model_states) ** 2 for name, k, s in springs}
+        dissipated = {name: modal.quadratic_integral(A, self._z0, c * np.outer(d, d), self.time,
+                                                     self.model_states)
+                      for name, c, d in dampers}
+        return stored, dissipated
+
+    @property
+    def initial_energy(self):
+        """½ M v0² [J], the energy to absorb (M the total mass)."""
+        return 0.5 * self.model.total_mass * self.v0 ** 2
+
+    @property
+    def kinetic_energy(self):
+        """Kinetic energy of the mass(es) [J]."""
+        return self.model.kinetic_energy_of(self.model_states)
+
+    @property
+    def absorbed_energy(self):
+        """Energy taken from the mass(es) so far, ½ M v0² − kinetic [J]."""
+        return self.initial_energy - self.kinetic_energy
+
+    @property
+    def spring_energy(self):
+        """Energy stored in each spring, ½ k δ(t)² [J], by spring name."""
+        return dict(self._energies[0])
+
+    @property
+    def damper_energy(self):
+        """Energy dissipated so far in each damper, ∫ c δ'² dt [J], by damper name."""
+        return dict(self._energies[1])
+
+    @property
+    def stored_energy(self):
+        """Total energy stored in the springs [J]."""
+        return sum(self._energies[0].values())
+
+    @property
+    def dissipated_energy(self):
+        """Total energy dissipated in the dampers so far [J] (zeros for a spring-mass model)."""
+        return sum(self._energies[1].values(), np.zeros_like(self.time))
+
+    def energies(self):
+        """All energy histories [J] as a dict (kinetic, stored and dissipated per element)."""
+        out = {"kinetic": self.kinetic_energy, "absorbed": self.absorbed_energy}
+        out.update({f"spring {k}": v for k, v in self.spring_energy.items()})
+        out.update({f"damper {k}": v for k, v in self.damper_energy.items()})
+        return out
