@@ -16,7 +16,73 @@ import numpy as np
 from .units import G0
 
 __all__ = ["CrashMetrics", "crash_metrics", "time_of_max_crush", "separation_time",
-           "hermite_interpolate"]
+           "hermite_interpolate", "Metric", "METRICS", "COMPARED", "SWEPT", "metric"]
+
+
+@dataclass(frozen=True)
+class Metric:
+    """One crash metric: its key, a label, its SI unit and how it is shown.
+
+    Attributes
+    ----------
+    key : str
+        The `CrashMetrics` attribute.
+    label : str
+    unit : str
+        SI unit ("" for a ratio).
+    display_unit : str
+        The unit reports show it in.
+    factor : float
+        display value = factor × SI value.
+    """
+
+    key: str
+    label: str
+    unit: str
+    display_unit: str
+    factor: float = 1.0
+
+    def display(self, value):
+        """`value` (SI) in the display unit."""
+        return value * self.factor
+
+
+#: every metric of `CrashMetrics`, in the order reports list them
+METRICS = (
+    Metric("max_crush", "maximum dynamic crush C", "m", "m"),
+    Metric("time_of_max_crush", "time of maximum crush t_m", "s", "ms", 1e3),
+    Metric("separation_time", "separation (end of contact)", "s", "ms", 1e3),
+    Metric("rebound_velocity", "rebound velocity v′", "m/s", "m/s"),
+    Metric("restitution", "coefficient of restitution e", "", ""),
+    Metric("delta_v", "velocity change ΔV", "m/s", "m/s"),
+    Metric("peak_deceleration", "peak deceleration", "m/s²", "g", 1 / G0),
+    Metric("time_of_peak_deceleration", "time of peak deceleration", "s", "ms", 1e3),
+    Metric("mean_deceleration", "mean deceleration ΔV/t_sep", "m/s²", "g", 1 / G0),
+    Metric("energy_absorbed", "crush energy ΔE = ½mv0²", "J", "kJ", 1e-3),
+    Metric("energy_dissipated", "dissipated energy ΔE′ = (1 − e²)ΔE", "J", "kJ", 1e-3),
+)
+_BY_KEY = {m.key: m for m in METRICS}
+#: the metrics a fit compares between test and model
+COMPARED = ("max_crush", "time_of_max_crush", "rebound_velocity", "restitution",
+            "peak_deceleration")
+#: the metrics a sweep returns for every design
+SWEPT = ("max_crush", "time_of_max_crush", "separation_time", "rebound_velocity",
+         "restitution", "peak_deceleration", "time_of_peak_deceleration")
+
+
+def metric(key):
+    """The `Metric` of a key.
+
+    Examples
+    --------
+    >>> m = metric("time_of_max_crush")
+    >>> m.display_unit, m.display(0.0742)
+    ('ms', 74.2)
+    """
+    try:
+        return _BY_KEY[key]
+    except KeyError:
+        raise KeyError(f"unknown metric {key!r}; expected one of {', '.join(_BY_KEY)}") from None
 
 
 @dataclass(frozen=True)
