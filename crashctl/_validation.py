@@ -4,7 +4,7 @@ import numbers
 
 import numpy as np
 
-from .errors import ModelError
+from .errors import CrashDataError, ModelError
 
 
 def positive_scalar(name, value):
@@ -38,12 +38,12 @@ def sample_array(name, value, length=None):
     except (TypeError, ValueError):
         raise TypeError(f"{name} must be a 1-D array of real numbers") from None
     if arr.ndim != 1:
-        raise ValueError(f"{name} must be 1-D, got an array of shape {arr.shape}")
+        raise CrashDataError(f"{name} must be 1-D, got an array of shape {arr.shape}")
     if length is not None and arr.size != length:
-        raise ValueError(f"{name} has {arr.size} samples, expected {length} (one per time point)")
+        raise CrashDataError(f"{name} has {arr.size} samples, expected {length} (one per time point)")
     bad = ~np.isfinite(arr)
     if bad.any():
-        raise ValueError(f"{name} contains {int(bad.sum())} non-finite value(s) "
+        raise CrashDataError(f"{name} contains {int(bad.sum())} non-finite value(s) "
                          f"(first at index {int(np.argmax(bad))})")
     return arr
 
@@ -52,10 +52,10 @@ def time_array(value, name="time", min_samples=2):
     """Return a strictly increasing finite 1-D time array, or raise."""
     arr = sample_array(name, value)
     if arr.size < min_samples:
-        raise ValueError(f"{name} needs at least {min_samples} samples, got {arr.size}")
+        raise CrashDataError(f"{name} needs at least {min_samples} samples, got {arr.size}")
     steps = np.diff(arr)
     if (steps <= 0).any():
         i = int(np.argmax(steps <= 0))
-        raise ValueError(f"{name} must be strictly increasing; sample {i + 1} "
+        raise CrashDataError(f"{name} must be strictly increasing; sample {i + 1} "
                          f"({float(arr[i + 1])!r} s) does not follow sample {i} ({float(arr[i])!r} s)")
     return arr

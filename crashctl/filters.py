@@ -14,6 +14,7 @@ import numpy as np
 from scipy.signal import lfilter, lfilter_zi
 
 from ._validation import positive_scalar
+from .errors import CrashDataError
 
 __all__ = ["cfc_coefficients", "cfc_filter", "cfc_magnitude", "cfc_padding"]
 
@@ -29,7 +30,7 @@ def _check_rate(dt, cfc):
     cfc = positive_scalar("cfc", cfc)
     rate = 1.0 / dt
     if rate < _MIN_RATE_FACTOR * cfc:
-        raise ValueError(
+        raise CrashDataError(
             f"sampling rate {rate:g} Hz (dt = {dt:g} s) is below 10 x CFC = "
             f"{_MIN_RATE_FACTOR * cfc:g} Hz for CFC {cfc:g}; SAE J211-1 needs at least "
             f"{_MIN_RATE_FACTOR * cfc:g} Hz: use a lower class or resample faster data")
@@ -159,12 +160,12 @@ def cfc_filter(signal, dt, cfc):
     except (TypeError, ValueError):
         raise TypeError("signal must be a 1-D array of real numbers") from None
     if x.ndim != 1:
-        raise ValueError(f"signal must be 1-D, got an array of shape {x.shape}")
+        raise CrashDataError(f"signal must be 1-D, got an array of shape {x.shape}")
     if x.size == 0:
-        raise ValueError("signal is empty")
+        raise CrashDataError("signal is empty")
     bad = ~np.isfinite(x)
     if bad.any():
-        raise ValueError(f"signal contains {int(bad.sum())} NaN or infinite value(s) "
+        raise CrashDataError(f"signal contains {int(bad.sum())} NaN or infinite value(s) "
                          f"(first at index {int(np.argmax(bad))}); remove or "
                          f"interpolate them before filtering")
     n_pad = cfc_padding(x.size, dt)
@@ -216,7 +217,7 @@ def cfc_magnitude(freq, dt, cfc):
     except (TypeError, ValueError):
         raise TypeError("freq must be a real number or an array of real numbers") from None
     if not np.all(np.isfinite(f)) or np.any(f < 0):
-        raise ValueError("freq must be finite and non-negative [Hz]")
+        raise CrashDataError("freq must be finite and non-negative [Hz]")
     z = np.exp(-1j * 2.0 * np.pi * f * dt)
     h = np.polyval(b[::-1], z) / np.polyval(a[::-1], z)
     gain = np.abs(h) ** 2

@@ -12,6 +12,7 @@ import control as ct
 import numpy as np
 
 from ._validation import positive_scalar, sample_array, time_array
+from .errors import CrashDataError
 from .metrics import crash_metrics
 
 __all__ = ["Kinematics"]
@@ -71,7 +72,7 @@ class Kinematics(ct.TimeResponseData):
             rows.append(sample_array(name, values, n))
             labels.append(name)
         if v0 is None and not rows[1][0] > 0:
-            raise ValueError(f"the velocity starts at {rows[1][0]!r} m/s, but a crash record starts "
+            raise CrashDataError(f"the velocity starts at {rows[1][0]!r} m/s, but a crash record starts "
                              "at the impact speed v0 > 0 (DESIGN conventions: velocity toward the "
                              "barrier); give v0= or flip the sign")
         self.v0 = float(rows[1][0]) if v0 is None else positive_scalar("v0", v0)
@@ -96,7 +97,13 @@ class Kinematics(ct.TimeResponseData):
         return self.outputs[2]
 
     def output(self, name):
-        """The output row called `name` (one of ``output_labels``)."""
+        """The output row called `name` (one of ``output_labels``).
+
+        Parameters
+        ----------
+        name : str
+            An output label, e.g. ``"x1"`` of a two-mass response.
+        """
         try:
             return self.outputs[self.output_labels.index(name)]
         except ValueError:
@@ -116,7 +123,7 @@ class Kinematics(ct.TimeResponseData):
 
     def _require_mass(self):
         if self.mass is None:
-            raise ValueError("these kinematics have no mass; give mass= to compute energies")
+            raise CrashDataError("these kinematics have no mass; give mass= to compute energies")
         return self.mass
 
     @property
@@ -130,14 +137,20 @@ class Kinematics(ct.TimeResponseData):
         return 0.5 * self._require_mass() * (self.v0 ** 2 - self.velocity ** 2)
 
     def window(self, start=None, stop=None):
-        """The samples with ``start <= time <= stop`` as new kinematics."""
+        """The samples with ``start <= time <= stop`` as new kinematics.
+
+        Parameters
+        ----------
+        start, stop : float, optional
+            Times [s]; default the record's ends.
+        """
         keep = np.ones(self.time.size, bool)
         if start is not None:
             keep &= self.time >= start
         if stop is not None:
             keep &= self.time <= stop
         if keep.sum() < 2:
-            raise ValueError(f"the window [{start}, {stop}] s holds fewer than 2 samples of "
+            raise CrashDataError(f"the window [{start}, {stop}] s holds fewer than 2 samples of "
                              f"the record [{self.time[0]}, {self.time[-1]}] s")
         extra = {lab: self.outputs[i][keep] for i, lab in enumerate(self.output_labels) if i >= 3}
         return Kinematics(self.time[keep], self.crush[keep], self.velocity[keep],

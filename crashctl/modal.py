@@ -27,6 +27,8 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
+from .errors import ModelError
+
 __all__ = ["eigenvalues", "modal_response", "residues", "pole_case", "exp_divided_differences"]
 
 #: how nearly repeated poles may be for the residue expansion: a relative gap
@@ -70,7 +72,7 @@ def residues(A, z0, C, poles=None):
     z0 = np.broadcast_to(np.asarray(z0, dtype=float), A.shape[:-1])
     V, coef = _eigen_expansion(A, z0, poles)
     if not np.isfinite(coef).all():
-        raise ValueError("residues need distinct poles (a diagonalisable A); this A has a "
+        raise ModelError("residues need distinct poles (a diagonalisable A); this A has a "
                          "repeated eigenvalue: use modal_response")
     CV = np.einsum("...oi,...ip->...op", np.asarray(C, dtype=float), V)
     return CV * coef[..., None, :]
@@ -364,7 +366,7 @@ def modal_response(A, z0, C, t, poles=None):
     A = np.asarray(A, dtype=float)
     t = np.asarray(t, dtype=float).ravel()
     if (t < 0).any():
-        raise ValueError("modal_response needs times t >= 0")
+        raise ModelError("modal_response needs times t >= 0")
     batch = A.shape[:-2]
     n = A.shape[-1]
     C = np.asarray(C, dtype=float)

@@ -25,6 +25,7 @@ import numpy as np
 from scipy.integrate import cumulative_trapezoid, trapezoid
 
 from ._validation import positive_scalar, sample_array, time_array
+from .errors import CrashDataError
 from .filters import cfc_filter
 from .kinematics import Kinematics
 from .units import G0, parse_quantity
@@ -132,11 +133,23 @@ class ChannelInfo:
         object.__setattr__(self, "history", tuple(history))
 
     def replace(self, **changes):
-        """A copy with some fields changed."""
+        """A copy with some fields changed.
+
+        Parameters
+        ----------
+        **changes
+            New values of fields by name.
+        """
         return dataclasses.replace(self, **changes)
 
     def with_step(self, step):
-        """A copy with `step` appended to the processing history."""
+        """A copy with `step` appended to the processing history.
+
+        Parameters
+        ----------
+        step : str
+            What was done to the channel (e.g. ``"CFC 60"``).
+        """
         return dataclasses.replace(self, history=self.history + (str(step),))
 
     @property
@@ -218,6 +231,15 @@ class Pulse:
 
         Keyword arguments are those of `Pulse`; the channel's unit defaults to g.
 
+        Parameters
+        ----------
+        time : array_like
+            Sample times [s].
+        acceleration_g : array_like
+            Acceleration [g].
+        **kwargs
+            Passed to `Pulse`.
+
         Examples
         --------
         >>> p = Pulse.from_g([0.0, 0.001, 0.002], [0.0, -1.0, 0.0])
@@ -265,7 +287,7 @@ class Pulse:
         dt, i, dev = uniform_grid_deviation(self.time)
         if dev > UNIFORM_TOLERANCE:
             steps = np.diff(self.time)
-            raise ValueError(
+            raise CrashDataError(
                 f"the pulse is not uniformly sampled: steps range from {steps.min():.6g} to "
                 f"{steps.max():.6g} s and sample {i} (t = {self.time[i]:.6g} s) is "
                 f"{dev:.3g} steps off the uniform grid; filtering needs uniform sampling, "
@@ -309,7 +331,7 @@ class Pulse:
         until = float(until)
         mask = self.time < until - self._step_tolerance()
         if not mask.any():
-            raise ValueError(f"no samples before t = {until:g} s (the record starts at "
+            raise CrashDataError(f"no samples before t = {until:g} s (the record starts at "
                              f"{self.time[0]:g} s), so there is no pre-impact data to "
                              f"estimate the bias from; give a later `until` or skip "
                              f"bias removal")
@@ -378,10 +400,10 @@ class Pulse:
         keep = self.time >= float(start) - tol
         if stop is not None:
             if float(stop) <= float(start):
-                raise ValueError(f"trim: stop = {stop!r} s must be after start = {start!r} s")
+                raise CrashDataError(f"trim: stop = {stop!r} s must be after start = {start!r} s")
             keep &= self.time <= float(stop) + tol
         if keep.sum() < 2:
-            raise ValueError(f"trim to [{start}, {stop}] s leaves {int(keep.sum())} sample(s) of "
+            raise CrashDataError(f"trim to [{start}, {stop}] s leaves {int(keep.sum())} sample(s) of "
                              f"the record [{self.time[0]:g}, {self.time[-1]:g}] s; need at least 2")
         rng = f"t >= {float(start):g} s" + ("" if stop is None else f", t <= {float(stop):g} s")
         return self._replace(time=self.time[keep], acceleration=self.acceleration[keep],
@@ -414,17 +436,17 @@ class Pulse:
         """
         if isinstance(sign, str):
             if sign != "auto":
-                raise ValueError(f"sign must be 1, -1 or 'auto', got {sign!r}")
+                raise CrashDataError(f"sign must be 1, -1 or 'auto', got {sign!r}")
             keep = self.time >= -self._step_tolerance()
             if keep.sum() < 2:
-                raise ValueError("sign='auto' needs at least 2 samples at t >= 0")
+                raise CrashDataError("sign='auto' needs at least 2 samples at t >= 0")
             dv = trapezoid(self.acceleration[keep], self.time[keep])
             factor = -1.0 if dv > 0 else 1.0
         elif (isinstance(sign, numbers.Real) and not isinstance(sign, bool)
               and float(sign) in (1.0, -1.0)):
             factor = float(sign)
         else:
-            raise ValueError(f"sign must be 1, -1 or 'auto', got {sign!r}")
+            raise CrashDataError(f"sign must be 1, -1 or 'auto', got {sign!r}")
         if factor == 1.0:
             return self
         # 0.0 - a rather than -a: no negative zeros in the flipped record
@@ -434,17 +456,27 @@ class Pulse:
     def with_v0(self, v0):
         """The pulse with impact speed `v0` [m/s] (or a string such as ``'57.09 km/h'``).
 
+        Parameters
+        ----------
+        v0 : float or str
+            Impact speed [m/s], or a number with a unit (``km/h``, ``m/s``).
+
         Examples
         --------
         >>> round(Pulse([0.0, 0.001], [0.0, 0.0]).with_v0("36 km/h").v0, 9)
         10.0
         """
         if v0 is None:
-            raise ValueError("v0 must be a positive speed [m/s], not None")
+            raise CrashDataError("v0 must be a positive speed [m/s], not None")
         return self._replace(v0=v0)
 
     def with_mass(self, mass):
         """The pulse with test mass `mass` [kg] (or a string such as ``'1.719 t'``).
+
+        Parameters
+        ----------
+        mass : float or str
+            Test mass [kg], or a number with a unit (``kg``, ``t``).
 
         Examples
         --------
@@ -452,7 +484,7 @@ class Pulse:
         1719.0
         """
         if mass is None:
-            raise ValueError("mass must be a positive mass [kg], not None")
+            raise CrashDataError("mass must be a positive mass [kg], not None")
         return self._replace(mass=mass)
 
     def prepare(self, cfc=60):
@@ -513,17 +545,17 @@ class Pulse:
         (0.5, 0.1)
         """
         if self.v0 is None:
-            raise ValueError("the pulse has no impact speed: give one with with_v0(v0) "
+            raise CrashDataError("the pulse has no impact speed: give one with with_v0(v0) "
                              "[m/s] (or v0= when reading) before integrating")
         keep = self.time >= -self._step_tolerance()
         if keep.sum() < 2:
-            raise ValueError(f"the pulse has fewer than 2 samples at t >= 0 (record "
+            raise CrashDataError(f"the pulse has fewer than 2 samples at t >= 0 (record "
                              f"[{self.time[0]:g}, {self.time[-1]:g}] s); t = 0 must be "
                              f"first contact")
         t = self.time[keep]
         first_step = t[1] - t[0]
         if t[0] > first_step * (1 + 1e-6):
-            raise ValueError(f"the record starts at t = {t[0]:g} s, more than one sample "
+            raise CrashDataError(f"the record starts at t = {t[0]:g} s, more than one sample "
                              f"after first contact (t = 0): velocity and crush would miss "
                              f"the start of the crash")
         a = self.acceleration[keep]
@@ -580,9 +612,9 @@ class Pulse:
         else:
             axes = np.atleast_1d(np.asarray(axes, dtype=object))
             if axes.size not in (1, 3):
-                raise ValueError(f"axes must hold 1 or 3 Axes, got {axes.size}")
+                raise CrashDataError(f"axes must hold 1 or 3 Axes, got {axes.size}")
             if axes.size == 3 and kin is None:
-                raise ValueError("velocity and crush need v0; give one with with_v0()")
+                raise CrashDataError("velocity and crush need v0; give one with with_v0()")
             fig = axes[0].figure
             kin = kin if axes.size == 3 else None
         label = self.channel.label if label is None else label

@@ -9,6 +9,8 @@ import re
 
 import numpy as np
 
+from .errors import ModelError
+
 __all__ = ["G0", "kmh", "to_kmh", "g_to_ms2", "ms2_to_g", "parse_quantity"]
 
 #: Standard acceleration of gravity [m/s²] (ISO 80000-3).
@@ -19,6 +21,11 @@ _KMH = 1.0 / 3.6
 
 def kmh(speed):
     """Convert a speed in km/h to m/s.
+
+    Parameters
+    ----------
+    speed : float or array_like
+        Speed [km/h].
 
     Examples
     --------
@@ -31,6 +38,11 @@ def kmh(speed):
 def to_kmh(speed):
     """Convert a speed in m/s to km/h.
 
+    Parameters
+    ----------
+    speed : float or array_like
+        Speed [m/s].
+
     Examples
     --------
     >>> to_kmh(10.0)
@@ -42,6 +54,11 @@ def to_kmh(speed):
 def g_to_ms2(accel):
     """Convert an acceleration in g (multiples of `G0`) to m/s².
 
+    Parameters
+    ----------
+    accel : float or array_like
+        Acceleration [g].
+
     Examples
     --------
     >>> g_to_ms2(1.0)
@@ -52,6 +69,11 @@ def g_to_ms2(accel):
 
 def ms2_to_g(accel):
     """Convert an acceleration in m/s² to g.
+
+    Parameters
+    ----------
+    accel : float or array_like
+        Acceleration [m/s²].
 
     Examples
     --------
@@ -103,14 +125,14 @@ def parse_quantity(text, quantity, default_unit):
     """
     match = _QUANTITY_RE.match(str(text))
     if not match:
-        raise ValueError(f"cannot read {text!r} as a {quantity}: expected a number "
+        raise ModelError(f"cannot read {text!r} as a {quantity}: expected a number "
                          f"with an optional unit, e.g. '12.5{default_unit}'")
     unit = (match.group(2) or default_unit).strip().lower().replace(" ", "")
     if unit not in _SUFFIXES or _SUFFIXES[unit][0] != quantity:
         known = sorted(u for u, (q, _) in _SUFFIXES.items() if q == quantity)
-        raise ValueError(f"unknown unit {match.group(2)!r} for a {quantity} in {text!r}; "
+        raise ModelError(f"unknown unit {match.group(2)!r} for a {quantity} in {text!r}; "
                          f"expected one of {', '.join(known)}")
     value = float(match.group(1)) * _SUFFIXES[unit][1]
     if not np.isfinite(value):
-        raise ValueError(f"{quantity} {text!r} is not finite")
+        raise ModelError(f"{quantity} {text!r} is not finite")
     return value

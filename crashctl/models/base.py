@@ -61,7 +61,13 @@ class Parameter:
     fixed: bool = False
 
     def check(self, value):
-        """`value` as a float, or a `ModelError` naming the parameter and its bounds."""
+        """`value` as a float, or a `ModelError` naming the parameter and its bounds.
+
+        Parameters
+        ----------
+        value : float
+            The value to check.
+        """
         value = positive_scalar(self.name, value) if self.lower >= 0 else float(value)
         if not self.lower < value < self.upper:
             raise ModelError(f"{self.name} must lie between {self.lower:g} and {self.upper:g} "
@@ -155,7 +161,12 @@ class CrashModel:
 
     @classmethod
     def parameters_with_role(cls, role):
-        """Names of the parameters of one role (``"stiffness"``, ``"damping"``, ``"mass"``)."""
+        """Names of the parameters of one role (``"stiffness"``, ``"damping"``, ``"mass"``).
+
+        Parameters
+        ----------
+        role : {"stiffness", "damping", "mass", "other"}
+        """
         return tuple(s.name for s in cls.parameter_specs() if s.role == role)
 
     @property
@@ -165,6 +176,11 @@ class CrashModel:
 
     def replace(self, **changes):
         """A new, validated model with some parameters changed.
+
+        Parameters
+        ----------
+        **changes : float
+            New values of parameters by name (SI units).
 
         Examples
         --------
@@ -237,6 +253,11 @@ class CrashModel:
         X(s) = v0 N(s) / D(s). Coefficients are highest power first, with the
         parameters' broadcast shape in front. Plain arithmetic on the
         parameters, so complex arguments give complex-step derivatives.
+
+        Parameters
+        ----------
+        **params : float or array_like
+            The model's parameters (SI units), broadcastable; complex values allowed.
 
         Examples
         --------
@@ -341,11 +362,23 @@ class CrashModel:
                                     poles=self.poles())
 
     def kinetic_energy_of(self, states):
-        """Kinetic energy [J] of the masses for state histories `states` (n_states, T)."""
+        """Kinetic energy [J] of the masses for state histories `states` (n_states, T).
+
+        Parameters
+        ----------
+        states : ndarray, shape (n_states, T)
+            State histories (``state_names``).
+        """
         return sum(0.5 * getattr(self, m) * states[i] ** 2 for m, i in self.mass_velocities.items())
 
     def response_extras(self, rows):
-        """Further named outputs of a crash response from its output rows (default none)."""
+        """Further named outputs of a crash response from its output rows (default none).
+
+        Parameters
+        ----------
+        rows : ndarray, shape (len(_crash_output_rows), T)
+            The output rows of a crash response.
+        """
         return dict(zip(self.extra_outputs, rows[3:]))
 
     def default_time(self, v0, n=None):
@@ -358,6 +391,13 @@ class CrashModel:
         2001 samples, more where the fastest oscillation would otherwise get
         fewer than 16 a period (at most 100 001), so that the sampled events
         start next to the exact ones.
+
+        Parameters
+        ----------
+        v0 : float
+            Impact speed [m/s].
+        n : int, optional
+            Number of samples (default: as above).
         """
         p = self.poles()
 

@@ -38,7 +38,13 @@ class ModelRegistry(Mapping):
         self._aliases = {}
 
     def register(self, cls):
-        """Add a model class under its ``name`` and ``aliases``."""
+        """Add a model class under its ``name`` and ``aliases``.
+
+        Parameters
+        ----------
+        cls : type
+            A `crashctl.CrashModel` subclass with a ``name``.
+        """
         name = _key(cls.name)
         for key in (name, *(_key(a) for a in cls.aliases)):
             owner = self._aliases.get(key)
@@ -72,6 +78,11 @@ MODELS = ModelRegistry()
 def get_model(model):
     """Return the model class for a class, an instance or a name such as ``"hybrid1"``.
 
+    Parameters
+    ----------
+    model : str, model class or model
+        A name or alias (case, ``_`` and spaces do not matter), a registered class or an instance.
+
     Examples
     --------
     >>> get_model("kelvin").__name__
@@ -92,6 +103,12 @@ def get_model(model):
 def resolve(spec):
     """A model class, or a `crashctl.TwoPhase` template, for any model specification.
 
+    Parameters
+    ----------
+    spec : str, model class, model or TwoPhase
+        A name (``"<name>+unloading"`` for a two-phase model), a class, an instance or a
+        `crashctl.TwoPhase`.
+
     Examples
     --------
     >>> resolve("kelvin+unloading")
@@ -109,5 +126,11 @@ def resolve(spec):
 
 
 def spec_name(spec):
-    """The canonical name of a model specification (``"hybrid1+unloading"``, ``"two-mass"``)."""
+    """The canonical name of a model specification (``"hybrid1+unloading"``, ``"two-mass"``).
+
+    Parameters
+    ----------
+    spec : str, model class, model or TwoPhase
+        As for `resolve`.
+    """
     return resolve(spec).name

@@ -60,6 +60,13 @@ class TwoMass(CrashModel):
     unloads = "front"
 
     def response_extras(self, rows):
+        """m1's crush, velocity, acceleration and the relative crush x2 − x1.
+
+        Parameters
+        ----------
+        rows : ndarray, shape (6, T)
+            The output rows of a crash response: x2, v2, a2, x1, v1, a1.
+        """
         extra = super().response_extras(rows)
         extra["relative_crush"] = rows[0] - rows[3]
         return extra
@@ -111,7 +118,13 @@ class TwoMass(CrashModel):
 
     @property
     def coefficients(self):
-        """(t, u, v, w) of s⁴ + t s³ + u s² + v s + w (Section 2.2, u without the misprint)."""
+        """(t, u, v, w) of s⁴ + t s³ + u s² + v s + w (Section 2.2, u without the misprint).
+
+        Parameters
+        ----------
+        rows : ndarray, shape (6, T)
+            The output rows of a crash response: x2, v2, a2, x1, v1, a1.
+        """
         return tuple(float(a) for a in self.characteristic_polynomial()[1:])
 
     def tf(self):
