@@ -11,8 +11,52 @@ paying for the slowest one (a sweep's event searches, whose scans stop at
 different points for different designs).
 """
 
+import os
+import sys
+
 import numpy as np
 from numba import njit
+from numba.core import caching, config
+
+
+def _user_cache_dir():
+    """The per-user cache folder of crashctl's compiled kernels."""
+    if sys.platform == "win32":
+        base = os.environ.get("LOCALAPPDATA") or os.path.expanduser("~")
+    elif sys.platform == "darwin":
+        base = os.path.join(os.path.expanduser("~"), "Library", "Caches")
+    else:
+        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return os.path.join(base, "crashctl", "numba")
+
+
+# numba caches next to the source file when it can write there, which for an
+# installed package is site-packages: a later uninstall leaves that folder
+# behind, and Python then takes it for an empty namespace package. So this
+# module's kernels go to a per-user cache instead (numba's own NUMBA_CACHE_DIR,
+# when a user sets it, still wins).
+try:
+    class _UserCacheLocator(caching._SourceFileBackedLocatorMixin, caching._CacheLocator):
+        def __init__(self, py_func, py_file):
+            self._py_file = py_file
+            self._lineno = py_func.__code__.co_firstlineno
+            self._cache_path = os.path.join(_user_cache_dir(),
+                                            self.get_suitable_cache_subpath(py_file))
+
+        def get_cache_path(self):
+            return self._cache_path
+
+        @classmethod
+        def from_function(cls, py_func, py_file):
+            if config.CACHE_DIR or os.path.abspath(py_file) != os.path.abspath(__file__):
+                return None
+            return super().from_function(py_func, py_file)
+
+    if _UserCacheLocator not in caching.CacheImpl._locator_classes:
+        caching.CacheImpl._locator_classes.insert(1, _UserCacheLocator)
+except AttributeError:  # a numba without these internals: its user-wide cache folder
+    if not config.CACHE_DIR:
+        config.CACHE_DIR = _user_cache_dir()
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 _EPS = np.finfo(float).eps
