@@ -14,6 +14,7 @@ module              models
 ``hybrid``          `Hybrid1`, `Hybrid2` (the seed paper's)
 ``twomass``         `TwoMass` (the seed paper's two-mass model)
 ``burgers``         `Burgers` (Maxwell in series with Kelvin)
+any other module    its models: each module here is imported, which registers them
 ``twophase``        `TwoPhase`: any of them loading, then elastic unloading
 ==================  =====================================================
 
@@ -21,15 +22,26 @@ A crash at impact speed v0 is the free response from x(0) = 0, x'(0) = v0
 (equivalently, the impulse response to a momentum m v0).
 """
 
+import importlib
+import pkgutil
+
 from .base import ROLES, CrashModel, Parameter, parameter
-from .registry import MODELS, get_model, resolve
+from .registry import MODELS, get_model, resolve, spec_name
 from .response import CrashResponse
 from .elementary import Kelvin, Maxwell, SpringMass  # noqa: E402  (registration order)
 from .hybrid import Hybrid1, Hybrid2
 from .twomass import TwoMass
-from .burgers import Burgers
 from .twophase import TwoPhase, TwoPhaseResponse
 
+# every other module of this package defines models too: importing it registers them,
+# so a new model is one new module
+for _module in pkgutil.iter_modules(__path__):
+    if not _module.name.startswith("_"):
+        importlib.import_module(f"{__name__}.{_module.name}")
+
 __all__ = ["CrashModel", "Parameter", "parameter", "ROLES", "MODELS", "get_model", "resolve",
-           "CrashResponse", "SpringMass", "Kelvin", "Maxwell", "Hybrid1", "Hybrid2", "TwoMass",
-           "Burgers", "TwoPhase", "TwoPhaseResponse"]
+           "spec_name", "CrashResponse", "TwoPhase", "TwoPhaseResponse"]
+for _cls in MODELS.values():
+    globals()[_cls.__name__] = _cls
+    __all__.append(_cls.__name__)
+del _module, _cls
