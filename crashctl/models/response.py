@@ -7,6 +7,7 @@ import numpy as np
 
 from .. import modal
 from ..kinematics import Kinematics
+from . import events
 
 __all__ = ["CrashResponse"]
 
@@ -58,40 +59,23 @@ class CrashResponse(Kinematics):
         return modal.modal_response(A, self._z0, row[None], t, poles=poles)[0]
 
     def _zero(self, order, i, guess):
-        """Zero of the `order`-th derivative next to samples i, i + 1 (Newton, bisection-safe).
+        """Zero of the `order`-th derivative next to samples i, i + 1, refined exactly.
 
         The bracket is widened by a sample on each side, since the sampled
         sign change can sit on a sample whose exact value has the other sign.
         """
         t = self.time
         lo, hi = t[max(i - 1, 0)], t[min(i + 2, t.size - 1)]
-        f_lo, f_hi = self._exact([lo, hi], order)
-        if np.sign(f_lo) == np.sign(f_hi):
-            return guess
-        x = guess if lo < guess < hi else 0.5 * (lo + hi)
-        # below the rounding of the modal sum Newton only dithers
         R = self._crush_residues
         if R is not None:
-            poles = self.model.poles()
-            noise = 4 * np.finfo(float).eps * float(
-                np.abs(R * poles ** order * np.exp(poles * lo)).sum())
+            zero = events.expansion_zero(R, self.model.poles(), order, lo, hi)
         else:
-            noise = 4 * np.finfo(float).eps * max(abs(f_lo), abs(f_hi))
-        for _ in range(60):
-            f, df = self._exact(x, order)[0], self._exact(x, order + 1)[0]
-            if abs(f) <= noise:
-                return x
-            if np.sign(f) == np.sign(f_lo):
-                lo, f_lo = x, f
-            else:
-                hi = x
-            new = x - f / df if df != 0 else 0.5 * (lo + hi)
-            if not lo < new < hi:
-                new = 0.5 * (lo + hi)
-            if abs(new - x) <= 1e-15 * abs(x):
-                return new
-            x = new
-        return x
+            f_lo, f_hi = self._exact([lo, hi], order)
+            # below the rounding of the modal sum Newton only dithers
+            zero = events.zero_of(lambda x: self._exact(x, order)[0],
+                                  lambda x: self._exact(x, order + 1)[0], lo, hi, guess,
+                                  noise=4 * np.finfo(float).eps * max(abs(f_lo), abs(f_hi)))
+        return zero if np.isfinite(zero) else guess
 
     @cached_property
     def metrics(self):

@@ -1,0 +1,96 @@
+"""The one event finder: exact zeros of a response and its derivatives.
+
+A linear response is a residue expansion ``Re Σ c_k exp(p_k t)``; its
+events — the first velocity zero (maximum crush), the end of deceleration
+(separation), the jerk zero at the peak deceleration, a front's return to
+its permanent crush — are zeros of one of its derivatives, refined from a
+bracket by the same safeguarded Newton iteration that `crashctl.sweep`
+runs per design in compiled code (`crashctl._kernels`). Where poles nearly
+repeat the expansion cancels, and `zero_of` refines on any exact
+evaluation (the state-space solution) instead, with the same safeguards.
+"""
+
+import numpy as np
+
+__all__ = ["expansion_zero", "zero_of"]
+
+
+def expansion_zero(residues, poles, order, lo, hi):
+    """The zero in [lo, hi] of the `order`-th derivative of ``Re Σ R_k exp(p_k t)``.
+
+    Parameters
+    ----------
+    residues, poles : array_like of complex
+        The expansion's terms (all poles, or one of each conjugate pair with
+        twice its residue).
+    order : int
+        Which derivative (0 the function itself).
+    lo, hi : float
+        A bracket of the zero [s].
+
+    Returns
+    -------
+    float
+        The zero, NaN if [lo, hi] holds no sign change.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> # x(t) = sin t as Re(-i e^{it}): its derivative cos t is zero at pi/2
+    >>> t = expansion_zero([-1j], [1j], 1, 1.0, 2.0)
+    >>> bool(abs(t - np.pi / 2) < 1e-14)
+    True
+    """
+    # compiled on first use (cached on disk), so importing crashctl stays light
+    from .. import _kernels
+
+    p = np.ascontiguousarray(poles, dtype=complex)
+    c = np.ascontiguousarray(np.asarray(residues, dtype=complex) * p ** order)
+    return float(_kernels._newton(c, np.ascontiguousarray(c * p), p, p.size,
+                                  float(lo), float(hi)))
+
+
+def zero_of(f, df, lo, hi, guess=None, noise=0.0):
+    """The zero in [lo, hi] of an exactly evaluable function, by safeguarded Newton.
+
+    Parameters
+    ----------
+    f, df : callable
+        The function and its derivative, of a float.
+    lo, hi : float
+        A bracket of the zero.
+    guess : float, optional
+        Where to start (default the middle of the bracket).
+    noise : float, optional
+        A value this small counts as zero (the rounding of the evaluation).
+
+    Returns
+    -------
+    float
+        The zero, NaN if [lo, hi] holds no sign change.
+
+    Examples
+    --------
+    >>> round(zero_of(lambda x: x * x - 2.0, lambda x: 2 * x, 1.0, 2.0), 12)
+    1.414213562373
+    """
+    f_lo, f_hi = f(lo), f(hi)
+    if np.sign(f_lo) == np.sign(f_hi) and f_lo != 0 and f_hi != 0:
+        return np.nan
+    x = guess if guess is not None and lo < guess < hi else 0.5 * (lo + hi)
+    for _ in range(60):
+        fx = f(x)
+        if abs(fx) <= noise:
+            return x
+        if np.sign(fx) == np.sign(f_lo):
+            lo, f_lo = x, fx
+        else:
+            hi = x
+        d = df(x)
+        new = x - fx / d if d != 0 else 0.5 * (lo + hi)
+        if not lo < new < hi:
+            new = 0.5 * (lo + hi)
+        if abs(new - x) <= 1e-15 * abs(x):
+            return new
+        x = new
+    return x
