@@ -17,7 +17,7 @@ from .kinematics import Kinematics
 from .metrics import CrashMetrics, crash_metrics
 from .models import *  # noqa: F403  (the protocol, the registry, every registered model)
 from .pulse import ChannelInfo, Pulse
-from .readers import read_csv, read_mme, read_nhtsa, write_mme
+from .io import read_csv, read_mme, read_nhtsa, write_mme
 from .sweep import SweepResult, sweep
 from .units import G0, g_to_ms2, kmh, ms2_to_g, to_kmh
 

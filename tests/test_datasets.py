@@ -13,7 +13,7 @@ import pytest
 
 import crashctl.datasets
 from crashctl import datasets
-from crashctl.readers import read_nhtsa
+from crashctl.io import read_nhtsa
 from crashctl.units import G0
 
 CROSSMEMBER = (93, 94, 99, 100)

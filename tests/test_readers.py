@@ -6,7 +6,10 @@ line.
 """
 
 import dataclasses
+import os
 import shutil
+import stat
+import sys
 import zipfile
 from pathlib import Path
 
@@ -16,8 +19,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from crashctl import datasets
+from crashctl.errors import CrashDataError
+from crashctl.io import read_csv, read_mme, read_nhtsa, write_mme
 from crashctl.pulse import ChannelInfo, Pulse
-from crashctl.readers import CrashDataError, read_csv, read_mme, read_nhtsa, write_mme
 from crashctl.units import G0
 
 DATA = datasets.path()
@@ -393,6 +397,68 @@ def test_mme_write_is_atomic(tmp_path, prepared):
         write_mme(prepared, tmp_path / "T3", code="SHORT")
     with pytest.raises(ValueError, match="unit must be"):
         write_mme(prepared, tmp_path / "T3", unit="ft/s2")
+
+
+def files_of(folder):
+    return {str(p.relative_to(folder)): p.read_bytes() for p in folder.rglob("*") if p.is_file()}
+
+
+def fail_writing(monkeypatch, suffix, action):
+    """Make Path.write_text run `action` instead of writing a file ending in `suffix`."""
+    real = Path.write_text
+
+    def write_text(self, *args, **kwargs):
+        if self.suffix == suffix:
+            return action()
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(Path, "write_text", write_text)
+
+
+@pytest.mark.parametrize("error", [OSError, KeyboardInterrupt])
+def test_mme_interrupted_write_keeps_old_test(tmp_path, prepared, monkeypatch, error):
+    out = write_mme(prepared, tmp_path / "T1")
+    before = files_of(out)
+
+    def fail():
+        raise error("disk full")
+
+    fail_writing(monkeypatch, ".001", fail)
+    with pytest.raises(error):
+        write_mme(prepared.with_v0(1.0), out, overwrite=True)
+    monkeypatch.undo()
+    assert files_of(out) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["T1"]
+
+
+def test_mme_keeps_files_saved_into_the_target_meanwhile(tmp_path, prepared, monkeypatch):
+    target = tmp_path / "T1"
+    target.mkdir()                  # empty, so it may be written without overwrite=True
+    real = Path.write_text
+
+    def save_notes():
+        real(target / "notes.md", "my notes")
+
+    fail_writing(monkeypatch, ".chn", save_notes)
+    with pytest.raises(FileExistsError, match="changed while"):
+        write_mme(prepared, target)
+    monkeypatch.undo()
+    assert files_of(target) == {"notes.md": b"my notes"}
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["T1"]
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="POSIX permission bits")
+def test_mme_output_gets_normal_permissions(tmp_path, prepared):
+    old = os.umask(0o022)
+    try:
+        folder = write_mme(prepared, tmp_path / "T1")
+        archive = write_mme(prepared, tmp_path / "T1.zip")
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE(folder.stat().st_mode) == 0o755
+    assert stat.S_IMODE((folder / "Channel").stat().st_mode) == 0o755
+    assert stat.S_IMODE((folder / "T1.mme").stat().st_mode) == 0o644
+    assert stat.S_IMODE(archive.stat().st_mode) == 0o644
 
 
 # ---- ISO-MME: a hand-written layout (independent of the writer) ------------------

@@ -8,16 +8,9 @@ and their redundant twins 099, 100, and the engine-top X accelerometer 095.
 NHTSA data is U.S. government work. See ``README.md`` in `path()`.
 """
 
-import atexit
-import shutil
-import tempfile
-from importlib import resources
-from pathlib import Path
+from ..io import builtin, read_nhtsa
 
 __all__ = ["path", "nhtsa_10146"]
-
-_FOLDER = "nhtsa_v10146"
-_extracted = None
 
 
 def path():
@@ -36,18 +29,7 @@ def path():
     >>> sorted(p.name for p in path().iterdir() if p.suffix == ".EV5")
     ['v10146.EV5']
     """
-    global _extracted
-    folder = resources.files(__name__).joinpath(_FOLDER)
-    if isinstance(folder, Path):
-        return folder
-    if _extracted is None:
-        target = Path(tempfile.mkdtemp(prefix="crashctl-datasets-"))
-        atexit.register(shutil.rmtree, target, ignore_errors=True)
-        for item in folder.iterdir():
-            if item.is_file():
-                (target / item.name).write_bytes(item.read_bytes())
-        _extracted = target
-    return _extracted
+    return builtin.folder()
 
 
 def nhtsa_10146(channel=93, *, prepared=True, cfc=60, average=False):
@@ -79,7 +61,5 @@ def nhtsa_10146(channel=93, *, prepared=True, cfc=60, average=False):
     >>> round(pulse.metrics.max_crush, 2), round(pulse.metrics.peak_deceleration_g)
     (0.75, 45)
     """
-    from ..readers import read_nhtsa
-
     pulse = read_nhtsa(path(), channel, average=average)
     return pulse.prepare(cfc) if prepared else pulse
