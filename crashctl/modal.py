@@ -328,7 +328,8 @@ def _taylor_where(close, rec, run, t, length):
     with np.errstate(over="ignore", invalid="ignore"):
         series = np.zeros((P, t.size), complex)
         for m in range(_TAYLOR_TERMS - 1, -1, -1):
-            series = series * st + h[:, m, None] / math.factorial(m + length - 1)
+            # a float: from 21! on, a Python int would make numpy build an object array
+            series = series * st + h[:, m, None] / float(math.factorial(m + length - 1))
         taylor = np.exp(c[:, None] * t) * t ** (length - 1) * series
     return np.where(close, taylor, rec)
 

@@ -812,3 +812,15 @@ def test_divided_differences_of_far_apart_nodes_at_tiny_times():
     ref = (np.exp(b * t) - np.exp(a * t)) / (b - a)
     np.testing.assert_allclose(g.real, ref.real, rtol=1e-12, atol=0)
     assert np.isfinite(g).all()
+
+
+def test_confluent_series_of_a_long_run_stays_numeric():
+    # a double root next to a simple one over a long horizon: the Taylor series
+    # runs to 32!, which must stay a float (an object array cannot be stored)
+    model = cc.Hybrid1(k1=20000.0, k2=180000.0, c=7200.0, m=1000.0)
+    t = np.linspace(0, 0.1, 11)
+    rows = model._crash_rows(10.0, t)
+    assert rows.dtype == float and np.isfinite(rows).all()
+    r = model.crash(10.0)
+    ref = model.closed_form(10.0, r.time)
+    np.testing.assert_allclose(r.crush, ref[0], atol=1e-9 * r.max_crush)

@@ -24,6 +24,7 @@ from .._validation import positive_array, positive_scalar, time_array
 from ..defaults import MAX_SAMPLES, RESPONSE_SAMPLES, SAMPLES_PER_PERIOD
 from ..errors import ModelError
 from ..metrics import separation_time, time_of_max_crush
+from . import events
 from .registry import MODELS
 
 __all__ = ["Parameter", "parameter", "CrashModel", "ROLES"]
@@ -384,8 +385,10 @@ class CrashModel:
     def default_time(self, v0, n=None):
         """A time grid [s] from impact through separation and the start of the rebound.
 
-        The horizon doubles until the deceleration ends after the maximum
-        crush; it then covers 1.25 × the separation time. A model that never
+        The grid covers 1.25 × the separation time, the end of deceleration
+        after the maximum crush, both found on the exact solution however
+        late they come (where poles nearly repeat, a horizon that doubles
+        until the sampled response shows them). A model that never
         separates (e.g. an overdamped Maxwell model settling at a permanent
         crush) is followed until its slowest mode has decayed. By default
         2001 samples, more where the fastest oscillation would otherwise get
@@ -411,8 +414,16 @@ class CrashModel:
         fastest = np.abs(p).max()
         # the structural zero pole (a permanent set) is exactly zero; every other decays
         slowest = np.abs(p[np.abs(p) > 0]).min()
-        horizon = 2 * np.pi / fastest
         limit = 30.0 / slowest
+        exact = events.exact_metrics(self, v0)
+        if exact is not None:
+            # the events themselves say how far to go, however slow the structure
+            if np.isfinite(exact["separation_time"]):
+                return grid(1.25 * exact["separation_time"])
+            if np.isfinite(exact["time_of_max_crush"]):
+                return grid(max(1.25 * exact["time_of_max_crush"], limit))
+            return grid(limit)
+        horizon = 2 * np.pi / fastest
         while True:
             t = np.linspace(0.0, horizon, 1001)
             x, v, a = self._crash_rows(v0, t)[:3]

@@ -94,3 +94,49 @@ def zero_of(f, df, lo, hi, guess=None, noise=0.0):
             return new
         x = new
     return x
+
+
+def exact_metrics(model, v0):
+    """The event metrics of a linear model's crash, from its residue expansion.
+
+    The search `crashctl.sweep` runs for each design: the first velocity
+    zero (maximum crush), the end of deceleration after it (separation,
+    rebound velocity, restitution) and the largest deceleration of the
+    contact phase, at any time after impact.
+
+    Parameters
+    ----------
+    model : CrashModel
+    v0 : float
+        Impact speed [m/s].
+
+    Returns
+    -------
+    dict or None
+        The `crashctl.metrics.SWEPT` metrics (SI units, NaN where an event
+        does not occur), None where the poles nearly repeat and the expansion
+        cannot be trusted.
+
+    Examples
+    --------
+    >>> import crashctl as cc
+    >>> m = exact_metrics(cc.Kelvin(k=4e5, c=2e4, m=1500.0), 15.0)
+    >>> round(m["max_crush"], 4), round(1e3 * m["time_of_max_crush"], 2)
+    (0.5492, 77.16)
+    """
+    from .. import _kernels
+    from ..metrics import SWEPT
+
+    num, den = (np.atleast_2d(np.asarray(a, float)) for a in
+                type(model).crash_polynomials(**model.parameters))
+    n = den.shape[1] - 1
+    R, p = np.zeros((1, n), complex), np.zeros((1, n), complex)
+    K, repeated = np.empty(1, np.int64), np.empty(1, bool)
+    speed = np.array([float(v0)])
+    _kernels.residue_expansion(np.ascontiguousarray(num), np.ascontiguousarray(den), speed,
+                               R, p, K, repeated)
+    if repeated[0]:
+        return None
+    out = np.empty((len(SWEPT), 1))
+    _kernels.event_metrics(R, p, K, speed, out)
+    return dict(zip(SWEPT, out[:, 0].tolist()))

@@ -79,17 +79,53 @@ class CrashResponse(Kinematics):
 
     @cached_property
     def metrics(self):
-        """Crash metrics with every event refined on the exact solution.
+        """Crash metrics with every event found on the exact solution.
 
-        The events are first located between samples (as for a measured
-        pulse), then the velocity zero, the end of deceleration and the jerk
-        zero at the peak deceleration are found by Newton steps on the modal
-        solution itself, so the metrics do not depend on the time grid.
+        The events inside the record are those of the exact search that
+        `crashctl.sweep` runs (`crashctl.models.events.exact_metrics`), so a
+        response and a sweep agree on every design and the metrics do not
+        depend on the time grid. Where no separation falls in the record, the
+        peak deceleration is the exact jerk zero at the largest sampled
+        deceleration. Where the poles nearly repeat, each event is refined
+        from its sampled bracket on the state-space solution instead.
+        Restitution stays within [0, 1] and dissipation non-negative: a
+        passive model creates no energy, so larger values are rounding.
         """
         m = Kinematics.metrics.func(self)
+        exact = events.exact_metrics(self.model, self.v0) if self._crush_residues is not None \
+            else None
+        changes = self._events(m) if exact is None else self._record_events(m, exact)
+        t_s = changes.get("separation_time", m.separation_time)
+        if np.isfinite(t_s):
+            v_r = changes.get("rebound_velocity", m.rebound_velocity)
+            e = min(abs(v_r) / self.v0, 1.0)
+            changes.update(restitution=e, delta_v=self.v0 + abs(v_r),
+                           mean_deceleration=(self.v0 + abs(v_r)) / t_s)
+            if self.mass is not None:
+                changes["energy_dissipated"] = max((1 - e * e) * m.energy_absorbed, 0.0)
+        return dataclasses.replace(m, **changes)
+
+    def _record_events(self, m, exact):
+        """The exact events that fall inside the record, as changes of the sampled metrics."""
+        end = self.time[-1]
+        nan = float("nan")
+        changes = {key: nan for key in ("time_of_max_crush", "max_crush", "separation_time",
+                                        "rebound_velocity", "restitution")}
+        if not exact["time_of_max_crush"] <= end:
+            return {**changes, **self._peak(self.time.size)}
+        changes.update(time_of_max_crush=exact["time_of_max_crush"], max_crush=exact["max_crush"])
+        if not exact["separation_time"] <= end:
+            return {**changes, **self._peak(self.time.size)}
+        changes.update({key: exact[key] for key in ("separation_time", "rebound_velocity",
+                                                    "peak_deceleration",
+                                                    "time_of_peak_deceleration")})
+        return changes
+
+    def _events(self, m):
+        """Each sampled event refined from its bracket (poles that nearly repeat)."""
         t = self.time
         if not np.isfinite(m.time_of_max_crush):
-            return m
+            return self._peak(t.size)
         i = min(int(np.searchsorted(t, m.time_of_max_crush)) - 1, t.size - 2)
         t_m = self._zero(1, i, m.time_of_max_crush)
         changes = {"time_of_max_crush": t_m, "max_crush": float(self._exact(t_m, 0)[0])}
@@ -97,21 +133,22 @@ class CrashResponse(Kinematics):
         if np.isfinite(m.separation_time):
             j = min(int(np.searchsorted(t, m.separation_time)) - 1, t.size - 2)
             t_s = self._zero(2, j, m.separation_time)
-            v_r = float(self._exact(t_s, 1)[0])
-            e = abs(v_r) / self.v0
-            changes.update(separation_time=t_s, rebound_velocity=v_r, restitution=e,
-                           delta_v=self.v0 + abs(v_r), mean_deceleration=(self.v0 + abs(v_r)) / t_s)
-            if self.mass is not None:
-                changes["energy_dissipated"] = (1 - e * e) * m.energy_absorbed
+            changes.update(separation_time=t_s, rebound_velocity=float(self._exact(t_s, 1)[0]))
             stop = j + 2
+        changes.update(self._peak(stop))
+        return changes
+
+    def _peak(self, stop):
+        """The exact peak deceleration at the jerk zero next to the largest sampled one."""
+        t = self.time
         k = int(np.argmin(self.acceleration[:stop]))
         if 0 < k < stop - 1:
             jerk = self._exact([t[k - 1], t[k + 1]], 3)
             if jerk[0] < 0 < jerk[1]:
                 t_p = self._zero(3, k, t[k])
-                changes.update(time_of_peak_deceleration=t_p,
-                               peak_deceleration=float(-self._exact(t_p, 2)[0]))
-        return dataclasses.replace(m, **changes)
+                return {"time_of_peak_deceleration": t_p,
+                        "peak_deceleration": float(-self._exact(t_p, 2)[0])}
+        return {}
 
     @cached_property
     def _energies(self):
