@@ -23,7 +23,8 @@ import numpy as np
 from scipy.optimize import curve_fit
 
 import crashctl as cc
-from crashctl import fitting
+from crashctl.fitting.problem import _Problem
+from crashctl.fitting.starts import _candidates, _pick_starts
 
 
 def main(argv=None):
@@ -37,8 +38,8 @@ def main(argv=None):
     v0, m = kin.v0, kin.mass
 
     # the baseline starts where crashctl's polishing starts
-    problem = fitting._Problem(cc.Hybrid1, kin, v0, m, {"crush": 1.0})
-    start = fitting._pick_starts(problem, fitting._candidates(problem, kin.metrics))[0]
+    problem = _Problem(cc.Hybrid1, kin, v0, m, {"crush": 1.0})
+    start = _pick_starts(problem, _candidates(problem, kin.metrics))[0]
     calls = [0]
 
     def crush(t, lk1, lk2, lc):

@@ -14,25 +14,23 @@ import json
 import math
 import os
 import sys
-import tempfile
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
-from .fitting import fit, model_name
+from .fitting import fit
+from .io import atomic, prepare_test, read_test
 from .kinematics import Kinematics
-from .readers import prepare_test, read_test
+from .metrics import COMPARED
+from .models.registry import spec_name
 
 __all__ = ["fit_many", "BatchResult"]
-
-_METRIC_KEYS = ("max_crush", "time_of_max_crush", "rebound_velocity", "restitution",
-                "peak_deceleration")
 
 
 def _fit_one(item, model, read_options, prepare_options, fit_options):
     """Read, prepare and fit one test; a row dict (never raises)."""
     name = item if isinstance(item, (str, os.PathLike)) else getattr(item, "source", None)
-    row = {"test": str(name) if name is not None else "", "model": model_name(model)}
+    row = {"test": str(name) if name is not None else "", "model": spec_name(model)}
     try:
         if isinstance(item, (str, os.PathLike)):
             pulse, _ = read_test(item, **read_options)
@@ -48,7 +46,7 @@ def _fit_one(item, model, read_options, prepare_options, fit_options):
     if result.coefficients is not None:
         row.update({f"coef_{n}": c for n, c in zip("tuvw", result.coefficients)})
     row.update({k: v for k, v in result.statistics.as_dict().items()})
-    for key in _METRIC_KEYS:
+    for key in COMPARED:
         row[f"test_{key}"] = result.metrics[key]["test"]
         row[f"model_{key}"] = result.metrics[key]["model"]
         row[f"error_{key}_percent"] = result.metrics[key]["error_percent"]
@@ -80,7 +78,13 @@ class BatchResult:
         return cols
 
     def to_csv(self, path=None):
-        """Write the table as CSV (atomically) or return it as text when `path` is None."""
+        """Write the table as CSV (atomically) or return it as text when `path` is None.
+
+        Parameters
+        ----------
+        path : str or path-like, optional
+            The file to write.
+        """
         buf = io.StringIO()
         writer = csv.DictWriter(buf, fieldnames=self.columns, lineterminator="\n")
         writer.writeheader()
@@ -89,7 +93,13 @@ class BatchResult:
         return self._write(buf.getvalue(), path)
 
     def to_json(self, path=None):
-        """Write the rows as a JSON list (NaN as null, atomically) or return the text."""
+        """Write the rows as a JSON list (NaN as null, atomically) or return the text.
+
+        Parameters
+        ----------
+        path : str or path-like, optional
+            The file to write.
+        """
         def clean(v):
             return None if isinstance(v, float) and not math.isfinite(v) else v
         text = json.dumps([{k: clean(v) for k, v in r.items()} for r in self.rows], indent=1)
@@ -99,17 +109,7 @@ class BatchResult:
     def _write(text, path):
         if path is None:
             return text
-        path = Path(path)
-        fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".",
-                                   prefix=f".{path.name}.", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "w", newline="") as fh:
-                fh.write(text)
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-        return str(path)
+        return str(atomic.write_text(path, text, newline=""))
 
 
 def _is_results_table(path):
@@ -155,7 +155,9 @@ def fit_many(tests, model="hybrid1", *, executor=None, progress=None, read_optio
         Files or folders (a folder of tests is expanded: each NHTSA or ISO-MME
         test folder, .EV5, .mme, .zip or .csv inside, except results tables a
         batch wrote) or prepared data.
-    model : str or model class, default 'hybrid1'
+    model : str, model class or TwoPhase, default 'hybrid1'
+        Any model specification `crashctl.fit` takes (``"kelvin+unloading"``,
+        ``cc.TwoPhase(cc.Kelvin)``, ...); each row names it canonically.
     executor : concurrent.futures.Executor, optional
         Where the fits run. Default: a process pool with one worker per core.
         A Dask cluster: ``distributed.Client(...).get_executor()``.
@@ -172,13 +174,23 @@ def fit_many(tests, model="hybrid1", *, executor=None, progress=None, read_optio
     Returns
     -------
     BatchResult
+
+    Examples
+    --------
+    >>> from concurrent.futures import ThreadPoolExecutor
+    >>> import crashctl as cc
+    >>> tests = [cc.Kelvin(k=k, c=2e4, m=1500.0).crash(15.0) for k in (3e5, 6e5)]
+    >>> with ThreadPoolExecutor(2) as pool:
+    ...     batch = cc.fit_many(tests, model="kelvin", executor=pool, progress=False)
+    >>> [(row["model"], round(row["param_k"])) for row in batch.rows]
+    [('kelvin', 300000), ('kelvin', 600000)]
     """
     items = _expand(list(tests))
     for it in items:
         if not isinstance(it, (str, os.PathLike, Kinematics)) and not hasattr(it, "integrate"):
             raise TypeError(f"fit_many takes paths, Pulse or Kinematics objects, got "
                             f"{type(it).__name__}")
-    model_name(model)  # an unknown model is an error of the request, not of each test
+    spec_name(model)  # an unknown model is an error of the request, not of each test
     read_options = dict(read_options or {})
     prepare_options = dict(prepare_options or {})
     if progress is None:
@@ -196,7 +208,7 @@ def fit_many(tests, model="hybrid1", *, executor=None, progress=None, read_optio
             try:
                 rows[i] = fut.result()
             except Exception as exc:  # the worker itself died (e.g. a lost cluster node)
-                rows[i] = {"test": str(items[i]), "model": model_name(model),
+                rows[i] = {"test": str(items[i]), "model": spec_name(model),
                            "status": "failed", "error": f"{type(exc).__name__}: {exc}"}
             if report:
                 report(done, len(items), rows[i])

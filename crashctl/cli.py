@@ -7,13 +7,21 @@ Subcommands (``crashctl SUBCOMMAND --help`` for each):
     report folder (summary.md, results.json, PNG figures).
 ``fit [FILE] --model NAME``
     Fit one model; print its parameters, statistics and metrics (``--json``).
-``simulate MODEL --k ... --c ... --m ... --v0 ...``
-    Kinematics and metrics of a model with given parameters (or, for the
-    hybrids, characteristic coefficients).
-``convert hybrid1|hybrid2 ...``
-    The dynamically equivalent other hybrid model, by the paper's (7)–(9).
+``batch FOLDER ... --model NAME``
+    Fit one model to every test in folders, in parallel, into a CSV table.
+``simulate MODEL --PARAMETER VALUE ... --v0 ...``
+    Kinematics and metrics of a model with given parameters (each model
+    takes its own, ``crashctl simulate --help`` lists them) or, for a model
+    that offers them, characteristic coefficients.
+``convert MODEL --PARAMETER VALUE ...``
+    The dynamically equivalent model of a model that has one (the seed
+    paper's two hybrids, by its (7)–(9)).
 ``paper``
     Reproduce the model results of the seed paper beside its printed values.
+
+Every model the command knows comes from the registry `crashctl.MODELS`:
+its name, its parameter flags and their units (by each parameter's role),
+whether it takes coefficients, which mass its response refers to.
 
 FILE is an NHTSA test (folder, ``vNNNNN.EV5`` spec, channel file
 ``vNNNNN.CCC`` or TSV download ``vNNNNNtsv.CCC``, or a .zip of them), an
@@ -26,33 +34,36 @@ Units are explicit: speeds take a unit suffix (``57.09kmh``, ``15.86m/s``)
 and are m/s without one; masses are kg (``1719``, ``1.719t``); stiffnesses
 N/m (``kN/m`` allowed), damping N·s/m (``Ns/m``, ``kNs/m``), times s (``ms``).
 
-Errors (a missing file, a wrong format, an impossible parameter, an unknown
-option) print one line ``crashctl: error: ...`` on stderr and exit with
-status 2.
+Errors a user can act on (a missing file, a wrong format, an impossible
+parameter, an unknown option) print one line ``crashctl: error: ...`` on
+stderr and exit with status 2. Anything else is a bug and shows its traceback.
 """
 
 import argparse
 import contextlib
+import inspect
 import json
 import os
 import shlex
 import sys
-import tempfile
-import textwrap
 import warnings
 from pathlib import Path
 
 import numpy as np
 
 from . import __version__
-from .readers import BUILTIN, CrashDataError, prepare_test, read_test
-from .units import kmh, parse_quantity, to_kmh
+from .defaults import CFC
+from .errors import CrashctlError, CrashDataError
+from .io import BUILTIN, atomic, prepare_test, read_test
+from .metrics import COMPARED, METRICS, crash_metrics
+from .models import MODELS, ROLES, CrashModel, get_model
+from .models.registry import TWO_PHASE_SUFFIX, spec_name
+from .units import parse_quantity, to_kmh
 
-__all__ = ["main", "build_parser", "read_test", "prepare_test", "PAPER"]
+__all__ = ["main", "build_parser", "read_test", "prepare_test"]
 
-_MODEL_NAMES = ("spring-mass", "kelvin", "maxwell", "hybrid1", "hybrid2", "two-mass")
-_LTI_AND_TWO_PHASE = _MODEL_NAMES + ("kelvin+unloading", "hybrid1+unloading", "hybrid2+unloading")
-_PARAMS = ("k", "k1", "k2", "c", "c1", "c2", "m", "m1", "m2")
+#: default model of ``fit`` and ``batch``
+_DEFAULT_FIT_MODEL = "hybrid1"
 
 
 class _UsageError(Exception):
@@ -84,8 +95,6 @@ def _quantity(quantity, unit, positive=True):
 
 _speed = _quantity("speed", "m/s")
 _mass = _quantity("mass", "kg")
-_stiffness = _quantity("stiffness", "N/m")
-_damping = _quantity("damping", "N*s/m")
 _duration = _quantity("time", "s")
 
 
@@ -130,21 +139,15 @@ def _window(text):
 
 
 def _model_name(text):
-    from .models import get_model
-
-    text = str(text).strip()
-    suffix = "+unloading" if text.lower().endswith("+unloading") else ""
     try:
-        return get_model(text[:len(text) - len(suffix)]).name + suffix
+        return spec_name(str(text).strip())
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _lti_model_name(text):
-    from .models import get_model
-
     try:
-        return get_model(text).name
+        return get_model(str(text).strip()).name
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
@@ -160,6 +163,160 @@ def _sign(text):
     if text in ("1", "+1", "-1", "auto"):
         return text if text == "auto" else int(text)
     raise argparse.ArgumentTypeError(f"sign is 1, -1 or auto, got {text!r}")
+
+
+# ---------------------------------------------------------------------------
+# what the registered models take
+
+def _parameter_flags():
+    """Every registered model's parameters: name -> [(model name, Parameter)].
+
+    In the order of the roles (stiffnesses, dampers, masses, others), each
+    role's names in the order the registry first declares them.
+    """
+    flags = {}
+    for model, cls in MODELS.items():
+        for spec in cls.parameter_specs():
+            flags.setdefault(spec.name, []).append((model, spec))
+    roles = list(ROLES)
+    return dict(sorted(flags.items(), key=lambda item: roles.index(item[1][0][1].role)))
+
+
+def _coefficient_names(cls):
+    """The characteristic coefficients ``cls.from_coefficients`` takes, () if it offers none.
+
+    The arguments of ``from_coefficients`` that are not physical parameters
+    of the model are its coefficients; the others (e.g. the mass) are given
+    as parameters.
+    """
+    make = getattr(cls, "from_coefficients", None)
+    if not callable(make):
+        return ()
+    names = [p.name for p in inspect.signature(make).parameters.values()
+             if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
+    return tuple(n for n in names if n not in cls.parameter_names())
+
+
+def _coefficient_parameters(cls):
+    """The physical parameters ``cls.from_coefficients`` takes besides the coefficients."""
+    make = cls.from_coefficients
+    return tuple(p.name for p in inspect.signature(make).parameters.values()
+                 if p.name in cls.parameter_names())
+
+
+def _with_coefficients():
+    """Registered models offering ``from_coefficients``: name -> coefficient names."""
+    return {name: _coefficient_names(cls) for name, cls in MODELS.items()
+            if _coefficient_names(cls)}
+
+
+def _convertible():
+    """Registered models that state dynamically equivalent forms of themselves."""
+    return tuple(name for name, cls in MODELS.items()
+                 if cls.equivalents is not CrashModel.equivalents)
+
+
+def _flags(names):
+    return ", ".join(f"--{n}" for n in names)
+
+
+def _parameter_value(spec, text):
+    """A parameter's value [SI] from its flag's text, read in the unit of its role."""
+    name = f"--{spec.name}"
+    if spec.role == "other":
+        try:
+            value = float(text)
+        except ValueError:
+            raise ValueError(f"argument {name}: expected a number [{spec.unit or 'SI'}], "
+                             f"got {text!r}") from None
+    else:
+        try:
+            # the role's quantity, its SI unit as the default ('N·s/m' spelled as typed)
+            value = parse_quantity(text, spec.role, spec.unit.replace("·", "*"))
+        except ValueError as exc:
+            raise ValueError(f"argument {name}: {exc}") from None
+    if spec.lower >= 0 and not value > 0:
+        raise ValueError(f"argument {name}: a {spec.role if spec.role != 'other' else 'value'} "
+                         f"must be positive, got {text!r}")
+    return value
+
+
+def _given(args, prefix):
+    """The flags of one kind the user gave: name -> value, in the parser's order."""
+    return {key[len(prefix):]: value for key, value in vars(args).items()
+            if key.startswith(prefix) and value is not None}
+
+
+def _build_model(name, args, what):
+    """The model `name` from its parameter flags or, if it offers them, coefficients."""
+    cls = get_model(name)
+    specs = {spec.name: spec for spec in cls.parameter_specs()}
+    params = _given(args, "param_")
+    coefs = _given(args, "coef_")
+    wanted = cls.parameter_names()
+    flags = _flags(wanted)
+    own = _coefficient_names(cls)
+    if coefs:
+        offering = _with_coefficients()
+        every = "/".join(f"--{n}" for n in dict.fromkeys(n for c in offering.values() for n in c))
+        if not own or set(coefs) - set(own):
+            raise ValueError(f"{what} {cls.name}: {every} are characteristic coefficients of "
+                             f"the models that have them only ({', '.join(offering)}); "
+                             f"give {flags}")
+        rest = _coefficient_parameters(cls)
+        missing = [f"--{n}" for n in own if n not in coefs]
+        absent = [f"--{n}" for n in rest if n not in params]
+        extra = [f"--{n}" for n in params if n not in rest]
+        if missing or absent or extra:
+            needs = ", ".join(f"--{n}" for n in own) + "".join(f" and --{n}" for n in rest)
+            raise ValueError(f"{what} {cls.name} from coefficients needs {needs}"
+                             + (f"; missing {', '.join(missing + absent)}"
+                                if missing or absent else "")
+                             + (f"; {'/'.join(f'--{n}' for n in own)} and {', '.join(extra)} "
+                                "exclude each other" if extra else ""))
+        values = {n: _parameter_value(specs[n], params[n]) for n in rest}
+        return cls.from_coefficients(**coefs, **values)
+    extra = [f"--{n}" for n in params if n not in wanted]
+    missing = [f"--{n}" for n in wanted if n not in params]
+    if extra or missing:
+        alt = (f" (or {_flags(own)} and {_flags(_coefficient_parameters(cls))})" if own else "")
+        raise ValueError(f"{what} {cls.name} takes {flags}{alt}"
+                         + (f"; missing {', '.join(missing)}" if missing else "")
+                         + (f"; {', '.join(extra)} {'is' if len(extra) == 1 else 'are'} not "
+                            f"a parameter of {cls.name}" if extra else ""))
+    return cls(**{n: _parameter_value(specs[n], params[n]) for n in wanted})
+
+
+def _measured_text(model):
+    """'(m2, the passenger compartment, ...)' for a model whose response refers to one mass."""
+    if model.measured is None:
+        return ""
+    spec = {s.name: s for s in model.parameter_specs()}[model.measured]
+    return f" ({model.measured}, {spec.description})" if spec.description else f" ({model.measured})"
+
+
+def _other_masses(model):
+    """The masses a crash response does not refer to, with their outputs.
+
+    ``[(mass name, (crush, velocity, acceleration output names))]``: a
+    model's extra outputs are the crush, velocity and acceleration of each
+    of its other masses, in the order the masses are declared.
+    """
+    if model.measured is None:
+        return []
+    others = [n for n in model.parameters_with_role("mass") if n != model.measured]
+    outputs = tuple(model.extra_outputs)
+    if len(outputs) < 3 * len(others):
+        return []
+    return [(n, outputs[3 * i:3 * i + 3]) for i, n in enumerate(others)]
+
+
+def _other_mass_metrics(model, response):
+    out = {}
+    for mass, (x, v, a) in _other_masses(model):
+        out[mass] = crash_metrics(response.time, response.output(x), response.output(v),
+                                  response.output(a), v0=response.v0, mass=getattr(model, mass))
+    return out
 
 
 # ---------------------------------------------------------------------------
@@ -208,12 +365,11 @@ def _fmt(x, spec=".6g"):
 
 
 def _metrics_lines(metrics, indent="  "):
-    from .report import _METRICS
-
     out = []
-    for key, label, unit, factor in _METRICS:
-        value = getattr(metrics, key)
-        out.append(f"{indent}{label:<38}{_fmt(value * factor if value is not None else None, '12.5g')} {unit}")
+    for metric in METRICS:
+        value = getattr(metrics, metric.key)
+        shown = metric.display(value) if value is not None else None
+        out.append(f"{indent}{metric.label:<38}{_fmt(shown, '12.5g')} {metric.display_unit}")
     return out
 
 
@@ -223,23 +379,25 @@ def _pole_text(model):
     return f"{text(model)} ({model.pole_case})"
 
 
+def _coefficient_text(model, prefix="characteristic polynomial"):
+    """'characteristic polynomial s³ − t s² + u s − v: t = ..., ...' (None without coefficients)."""
+    from .report import polynomial_text
+
+    if model.coefficients is None:
+        return None
+    values = ", ".join(f"{n} = {c:.6g}" for n, c in zip("tuvwxyz", model.coefficients))
+    text = polynomial_text(model)
+    return f"{prefix} {text}: {values}" if text else f"characteristic coefficients: {values}"
+
+
 def _savefig(fig, path):
-    """Save a figure to `path` through a temporary file (no partial file on error)."""
+    """Save a figure to `path` whole or not at all, and close it."""
     import matplotlib.pyplot as plt
 
-    path = Path(path)
-    fmt = path.suffix.lstrip(".").lower() or "png"
-    fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".",
-                               prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
     try:
-        fig.savefig(tmp, format=fmt, dpi=120, bbox_inches="tight")
-        os.replace(tmp, path)
+        return atomic.savefig(fig, path, dpi=120, bbox_inches="tight")
     finally:
         plt.close(fig)
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
 
 
 def _check_output(path, option, figure=False):
@@ -300,24 +458,25 @@ def _cmd_report(args, out, err, progress, argv):
 
 
 def _fit_dict(result, pulse, source):
-    keys = ("max_crush", "time_of_max_crush", "rebound_velocity", "restitution",
-            "peak_deceleration")
+    from .report import equivalents
+
     d = {"model": result.model.name,
          "parameters": dict(result.parameters),
          "standard_errors": dict(result.standard_errors),
          "coefficients": None if result.coefficients is None else list(result.coefficients),
          "statistics": result.statistics.as_dict(),
-         "metrics": {"test": {k: result.metrics[k]["test"] for k in keys},
-                     "model": {k: result.metrics[k]["model"] for k in keys},
-                     "error_percent": {k: result.metrics[k]["error_percent"] for k in keys}},
+         "metrics": {"test": {k: result.metrics[k]["test"] for k in COMPARED},
+                     "model": {k: result.metrics[k]["model"] for k in COMPARED},
+                     "error_percent": {k: result.metrics[k]["error_percent"] for k in COMPARED}},
          "window": list(result.window), "objective": dict(result.objective),
          "notes": list(result.notes),
          "test": {"source": source, "channel": pulse.channel.label, "v0": pulse.v0,
                   "mass": pulse.mass, "filter_class": pulse.channel.filter_class,
                   "history": list(pulse.channel.history)}}
-    if result.hybrid1 is not None:
-        d["equivalent_hybrids"] = {"hybrid1": result.hybrid1.parameters,
-                                   "hybrid2": result.hybrid2.parameters}
+    forms = equivalents(result.model)
+    if forms:
+        # the key keeps the name readers of earlier output know
+        d["equivalent_hybrids"] = {name: m.parameters for name, m in forms.items()}
     return d
 
 
@@ -353,8 +512,9 @@ def _cmd_batch(args, out, err, progress, argv):
                         time_column=int(args.time_column) if str(args.time_column).isdigit()
                         else args.time_column)
     prepare_options = dict(v0=args.v0, mass=args.mass, sign=args.sign, cfc=args.cfc)
-    options = {} if args.model.endswith("+unloading") else dict(window=args.window,
-                                                                objective=args.objective)
+    # only the fitting options the user chose: a two-phase fit chooses its own and
+    # accepts none, every other fit has the same defaults
+    options = {k: getattr(args, k) for k in ("window", "objective") if getattr(args, k) is not None}
     executor = ProcessPoolExecutor(args.workers) if args.workers else None
     try:
         result = fit_many(args.paths, model=args.model, executor=executor,
@@ -377,41 +537,11 @@ def _cmd_batch(args, out, err, progress, argv):
     return 0
 
 
-def _given(args, names):
-    return {n: getattr(args, n) for n in names if getattr(args, n, None) is not None}
+def _others(model):
+    """The dynamically equivalent forms of a model other than itself, in registry order."""
+    from .report import equivalents
 
-
-def _build_model(name, args, what):
-    """The model `name` from --k... parameters or (hybrids) --t/--u/--v and --m."""
-    from .models import get_model
-
-    cls = get_model(name)
-    params = _given(args, _PARAMS)
-    coefs = _given(args, ("t", "u", "v"))
-    wanted = cls.parameter_names()
-    flags = ", ".join(f"--{n}" for n in wanted)
-    if coefs:
-        if not hasattr(cls, "from_coefficients"):
-            raise ValueError(f"{what} {cls.name}: --t/--u/--v are characteristic coefficients of "
-                             f"the hybrid models only; give {flags}")
-        missing = [f"--{n}" for n in ("t", "u", "v") if n not in coefs]
-        extra = [f"--{n}" for n in params if n != "m"]
-        if missing or extra or "m" not in params:
-            raise ValueError(f"{what} {cls.name} from coefficients needs --t, --u, --v and --m"
-                             + (f"; missing {', '.join(missing + ([] if 'm' in params else ['--m']))}"
-                                if missing or "m" not in params else "")
-                             + (f"; --t/--u/--v and {', '.join(extra)} exclude each other"
-                                if extra else ""))
-        return cls.from_coefficients(coefs["t"], coefs["u"], coefs["v"], m=params["m"])
-    extra = [f"--{n}" for n in params if n not in wanted]
-    missing = [f"--{n}" for n in wanted if n not in params]
-    if extra or missing:
-        alt = " (or --t, --u, --v and --m)" if hasattr(cls, "from_coefficients") else ""
-        raise ValueError(f"{what} {cls.name} takes {flags}{alt}"
-                         + (f"; missing {', '.join(missing)}" if missing else "")
-                         + (f"; {', '.join(extra)} {'is' if len(extra) == 1 else 'are'} not "
-                            f"a parameter of {cls.name}" if extra else ""))
-    return cls(**{n: params[n] for n in wanted})
+    return [m for name, m in equivalents(model).items() if name != model.name]
 
 
 def _simulate_dict(model, response):
@@ -422,15 +552,14 @@ def _simulate_dict(model, response):
          "metrics": response.metrics.as_dict(),
          "time": {"start": float(response.time[0]), "stop": float(response.time[-1]),
                   "samples": int(response.time.size)}}
-    if hasattr(model, "equivalent"):
-        eq = model.equivalent()
-        d["equivalent"] = {"model": eq.name, "parameters": eq.parameters}
-    if model.name == "two-mass":
-        from .metrics import crash_metrics
-
-        front = crash_metrics(response.time, response.output("x1"), response.output("v1"),
-                              response.output("a1"), v0=response.v0, mass=model.m1)
-        d["front_mass_metrics"] = front.as_dict()
+    others = _others(model)
+    if others:
+        d["equivalent"] = {"model": others[0].name, "parameters": others[0].parameters}
+    masses = _other_mass_metrics(model, response)
+    if masses:
+        d["mass_metrics"] = {name: m.as_dict() for name, m in masses.items()}
+        # the key of the first unmeasured mass (the two-mass model's front structure) as before
+        d["front_mass_metrics"] = next(iter(d["mass_metrics"].values()))
     return d
 
 
@@ -465,286 +594,84 @@ def _cmd_simulate(args, out, err, progress, argv):
         header = "time [s],crush [m],velocity [m/s],acceleration [m/s^2]"
         data = np.column_stack([response.time, response.crush, response.velocity,
                                 response.acceleration])
-        np.savetxt(args.csv, data, delimiter=",", header=header, comments="", fmt="%.9g")
+        with atomic.atomic_file(args.csv, "w", encoding="utf-8", newline="") as fh:
+            np.savetxt(fh, data, delimiter=",", header=header, comments="", fmt="%.9g")
         progress(f"wrote {args.csv}")
     if args.json:
         print(_json(d), file=out)
         return 0
     lines = [f"{model!r} at v0 = {response.v0:.6g} m/s ({to_kmh(response.v0):.6g} km/h)"]
-    if d["coefficients"] is not None:
-        if model.name == "two-mass":
-            lines.append("characteristic polynomial s⁴ + t s³ + u s² + v s + w: "
-                         + ", ".join(f"{n} = {c:.6g}" for n, c in zip("tuvw", d["coefficients"])))
-        else:
-            lines.append("characteristic polynomial s³ − t s² + u s − v: "
-                         + ", ".join(f"{n} = {c:.6g}" for n, c in zip("tuv", d["coefficients"])))
+    coefficients = _coefficient_text(model)
+    if coefficients:
+        lines.append(coefficients)
     lines.append(f"poles [1/s]: {_pole_text(model)}")
-    if "equivalent" in d:
-        lines.append(f"equivalent: {model.equivalent()!r}")
+    lines += [f"equivalent: {other!r}" for other in _others(model)]
     lines.append(f"time: 0–{response.time[-1] * 1e3:.4g} ms, {response.time.size} samples")
-    lines.append("metrics" + (" (m2, the passenger compartment):" if model.name == "two-mass" else ":"))
+    lines.append(f"metrics{_measured_text(model)}:")
     lines += _metrics_lines(response.metrics)
-    if model.name == "two-mass":
-        f = d["front_mass_metrics"]
-        lines.append(f"front mass m1: maximum crush {_fmt(f['max_crush'], '.5g')} m at "
-                     f"{_fmt(f['time_of_max_crush'] * 1e3, '.5g')} ms")
+    descriptions = {s.name: s.description for s in model.parameter_specs()}
+    for mass, f in _other_mass_metrics(model, response).items():
+        about = f" ({descriptions[mass]})" if descriptions.get(mass) else ""
+        lines.append(f"mass {mass}{about}: maximum crush {_fmt(f.max_crush, '.5g')} m at "
+                     f"{_fmt(f.time_of_max_crush * 1e3, '.5g')} ms")
     print("\n".join(lines), file=out)
     return 0
 
 
 def _cmd_convert(args, out, err, progress, argv):
     model = _build_model(args.model, args, "convert")
-    other = model.equivalent()
+    others = _others(model)
+    if not others:
+        raise ValueError(f"convert {model.name}: the model states no dynamically equivalent form")
+    other = others[0]
     if args.json:
         print(_json({"from": {"model": model.name, "parameters": model.parameters},
                      "to": {"model": other.name, "parameters": other.parameters},
-                     "coefficients": list(model.coefficients)}), file=out)
+                     "coefficients": None if model.coefficients is None
+                     else list(model.coefficients)}), file=out)
         return 0
-    units = {"k1": "N/m", "k2": "N/m", "c": "N·s/m", "m": "kg"}
+    units = {}
+    for spec in (*model.parameter_specs(), *other.parameter_specs()):
+        units.setdefault(spec.name, spec.unit)
     lines = [f"{model.name} → {other.name}: the dynamically equivalent model "
-             "(same transfer function; eqs. (7)–(9))",
+             "(the same transfer function)",
              f"  from: {model!r}", f"  to:   {other!r}", "",
              f"  {'':<12}{model.name:>14}{other.name:>14}"]
     for name, unit in units.items():
-        lines.append(f"  {name + ' [' + unit + ']':<12}{getattr(model, name):14.6g}"
-                     f"{getattr(other, name):14.6g}")
-    t, u, v = model.coefficients
-    lines += ["", f"  characteristic polynomial of both, s³ − t s² + u s − v: "
-                  f"t = {t:.6g}, u = {u:.6g}, v = {v:.6g}"]
+        cells = "".join(f"{getattr(m, name):14.6g}" if name in m.parameters else f"{'—':>14}"
+                        for m in (model, other))
+        lines.append(f"  {name + ' [' + unit + ']':<12}{cells}")
+    coefficients = _coefficient_text(model, "characteristic polynomial of both,")
+    if coefficients:
+        lines += ["", f"  {coefficients}"]
     print("\n".join(lines), file=out)
     return 0
 
 
-# ---------------------------------------------------------------------------
-# the seed paper
-
-#: Values quoted from the seed paper (Pawlus, Robbersmyr, Karimi, Fanghol: "The performance
-#: investigation of viscoelastic hybrid models in vehicle crash event representation").
-#: These are the only numbers typed into ``crashctl paper``: its inputs (Table 2, the
-#: mass and speed, the two-mass example's parameters) and the values it is compared with.
-PAPER = {
-    "table2": {"t": -32.75, "u": 684.60, "v": -500.00},            # [1/s, 1/s², 1/s³]
-    "mass": 873.0,                                                  # [kg]
-    "v0_kmh": 35.0,                                                 # [km/h]
-    "table3": {"hybrid1": {"k1": 13328.0, "k2": 584330.0, "c": 17842.0},
-               "hybrid2": {"k1": 13632.0, "k2": 597660.0, "c": 18665.0}},   # [N/m, N/m, N·s/m]
-    "table4": {"test": {"C": 51.0, "t_m": 76.0}, "model": {"C": 52.0, "t_m": 104.0}},  # [cm, ms]
-    "fig7_fit": {"rmse": 0.02278, "sse": 0.9079},
-    "two_mass": {"m1": 450.0, "m2": 900.0, "c1": 13300.0, "c2": 9800.0,
-                 "k1": 1099000.0, "k2": 693000.0, "v0_kmh": 50.0,
-                 "polynomial": {"t": 62.0, "u": 5074.0, "v": 49350.0, "w": 1880511.0}},
-}
-
-
-def _paper_rows():
-    """The paper's model results recomputed: [(title, [(label, unit, crashctl, paper)])].
-
-    ``paper`` is the paper's value (None where it prints none); booleans
-    state whether a condition or an observation of the paper holds.
-    """
-    from .metrics import crash_metrics
-    from .models import Hybrid1, Hybrid2, TwoMass
-
-    P = PAPER
-    m, v0 = P["mass"], kmh(P["v0_kmh"])
-    t2 = P["table2"]
-    units3 = (("k1", "N/m"), ("k2", "N/m"), ("c", "N·s/m"))
-    sections = []
-
-    # Table 1 evaluated at the paper's Table 3 parameters: do they give Table 2?
-    rows = []
-    for cls in (Hybrid1, Hybrid2):
-        h = cls(**P["table3"][cls.name], m=m)
-        for name, unit, value in zip("tuv", ("1/s", "1/s²", "1/s³"), h.coefficients):
-            rows.append((f"{cls.name} {name}", unit, value, t2[name]))
-    sections.append(("Table 1: t, u, v of s³ − t s² + u s − v from Table 3 (paper: Table 2)",
-                     rows))
-
-    # Table 3 from Table 2
-    rows = []
-    hybrids = {cls.name: cls.from_coefficients(t2["t"], t2["u"], t2["v"], m=m)
-               for cls in (Hybrid1, Hybrid2)}
-    for name, h in hybrids.items():
-        for key, unit in units3:
-            rows.append((f"{name} {key}", unit, getattr(h, key), P["table3"][name][key]))
-    sections.append((f"Table 3: hybrid parameters from Table 2 (t = {t2['t']:g}, u = {t2['u']:g}, "
-                     f"v = {t2['v']:g}, m = {m:g} kg)", rows))
-
-    # Equivalence (7)-(9): hybrid 1 from the paper's own hybrid 2
-    k12, k22, c2 = (P["table3"]["hybrid2"][k] for k in ("k1", "k2", "c"))
-    eq = {"k1": k12 * k22 / (k12 + k22), "k2": k22 ** 2 / (k12 + k22),
-          "c": k22 ** 2 / (k12 + k22) ** 2 * c2}
-    via_model = Hybrid2(k1=k12, k2=k22, c=c2, m=m).equivalent()
-    rows = []
-    for key, unit in units3:
-        rows.append((f"{key} by (7)–(9)", unit, eq[key], P["table3"]["hybrid1"][key]))
-        rows.append((f"{key} by Hybrid2.equivalent()", unit, getattr(via_model, key),
-                     P["table3"]["hybrid1"][key]))
-    sections.append(("Section 3.3: hybrid 1 from the paper's hybrid 2 by (7)–(9) "
-                     "(paper: Table 3, hybrid 1)", rows))
-
-    # Roots, Section 3.4
-    h1, h2 = hybrids["hybrid1"], hybrids["hybrid2"]
-    r = h1.poles()
-    rows = [("β, the real root", "1/s", h1.beta, None),
-            ("ε, formula of 3.4", "1/s", h1.epsilon, None),
-            ("ω, formula of 3.4", "rad/s", h1.omega, None),
-            ("ε, numeric roots", "1/s", float(r[np.abs(r.imag) > 0].real[0]), None),
-            ("ω, numeric roots", "rad/s", float(np.abs(r.imag).max()), None)]
-    sections.append((f"Section 3.4: roots of the cubic ({h1.pole_case}; paper: no values)", rows))
-
-    # Section 5.1 constraints
-    t, u, v = t2["t"], t2["u"], t2["v"]
-    rows = [("u·t < v < 0", "", bool(u * t < v < 0), True),
-            ("v·m < t < 0 (dimensionally inconsistent)", "", bool(v * m < t < 0), True)]
-    sections.append(("Section 5.1: constraints on t, u, v (paper: Table 2 satisfies them)", rows))
-
-    # Table 4, model side
-    r1, r2 = h1.crash(v0), h2.crash(v0)
-    rows = []
-    for name, resp in (("hybrid1", r1), ("hybrid2", r2)):
-        rows.append((f"{name} C", "cm", 100 * resp.max_crush, P["table4"]["model"]["C"]))
-        rows.append((f"{name} t_m", "ms", 1e3 * resp.time_of_max_crush, P["table4"]["model"]["t_m"]))
-    x, _, _ = h1.closed_form(v0, [r1.time_of_max_crush])
-    rows.append(("hybrid1 C by the closed form (10)", "cm", 100 * float(x[0]),
-                 P["table4"]["model"]["C"]))
-    rows.append(("real car C (paper's test)", "cm", None, P["table4"]["test"]["C"]))
-    rows.append(("real car t_m (paper's test)", "ms", None,
-                 P["table4"]["test"]["t_m"]))
-    sections.append((f"Table 4: maximum dynamic crush C and its time t_m at {P['v0_kmh']:g} km/h",
-                     rows))
-
-    # Energies (Fig. 11, eqs. (13)-(16)) and the energy absorbers
-    me = r1.metrics
-
-    def at(resp, values, time):
-        return float(np.interp(time, resp.time, values)) / 1e3
-
-    t_m, t_sep = me.time_of_max_crush, me.separation_time
-    rows = [("ΔE = ½mv0² (15)", "kJ", me.energy_absorbed / 1e3, None),
-            ("e = |v′|/v0 (13)", "", me.restitution, None),
-            ("rebound velocity v′", "m/s", me.rebound_velocity, None),
-            ("ΔE′ = (1 − e²)ΔE (16)", "kJ", me.energy_dissipated / 1e3, None)]
-    for name, resp in (("hybrid1", r1), ("hybrid2", r2)):
-        rows.append((f"{name} damper c: dissipated by t_sep", "kJ",
-                     at(resp, resp.damper_energy["c"], t_sep), None))
-    for key in ("k1", "k2"):
-        for name, resp in (("hybrid1", r1), ("hybrid2", r2)):
-            rows.append((f"{name} spring {key}: stored at t_m", "kJ",
-                         at(resp, resp.spring_energy[key], t_m), None))
-    sections.append(("Fig. 11: energies (paper: plotted only). The mass's energy and the damper's "
-                     "dissipation agree for both hybrids; the springs share the stored energy "
-                     "differently (the paper's 'no equivalence among the absorbers')", rows))
-
-    # Two-mass example, Section 2.3
-    tm_p = P["two_mass"]
-    tm = TwoMass(**{k: tm_p[k] for k in ("m1", "m2", "k1", "k2", "c1", "c2")})
-    m1, m2, k1, k2, c1, c2 = (tm_p[k] for k in ("m1", "m2", "k1", "k2", "c1", "c2"))
-    printed_u = (m1 * k2 + m2 * (k1 + k2 + c1 * c2)) / (m1 * m2)
-    rows = [(name, unit, value, tm_p["polynomial"][name])
-            for name, unit, value in zip("tuvw", ("1/s", "1/s²", "1/s³", "1/s⁴"), tm.coefficients)]
-    rows.append(("u as printed in 2.2 (misprint)", "1/s²", printed_u, tm_p["polynomial"]["u"]))
-    tr = tm.crash(kmh(tm_p["v0_kmh"]))
-    front = crash_metrics(tr.time, tr.output("x1"), tr.output("v1"), tr.output("a1"),
-                          v0=tr.v0, mass=m1)
-    rows += [("fore-frame m1: maximum displacement", "m", front.max_crush, None),
-             ("fore-frame m1: its time", "ms", 1e3 * front.time_of_max_crush, None),
-             ("aft-frame m2: maximum displacement", "m", tr.max_crush, None),
-             ("aft-frame m2: its time", "ms", 1e3 * tr.time_of_max_crush, None),
-             ("m1 deforms less than m2", "", bool(front.max_crush < tr.max_crush), True),
-             ("m1 peaks before m2", "", bool(front.time_of_max_crush < tr.time_of_max_crush), True)]
-    sections.append((f"Section 2.3: two-mass example at {tm_p['v0_kmh']:g} km/h, "
-                     "s⁴ + t s³ + u s² + v s + w (Fig. 2 only plotted)", rows))
-    models = {"hybrid1": h1, "hybrid2": h2, "two-mass": tm}
-    return sections, models
-
-
-def _cell(value, width):
-    if value is None:
-        return f"{'—':>{width}}"
-    if isinstance(value, (bool, np.bool_)):
-        return f"{'yes' if value else 'no':>{width}}"
-    if not np.isfinite(value):
-        return f"{'—':>{width}}"
-    digits = 6 if value == 0 else max(6, int(np.floor(np.log10(abs(value)))) + 1)
-    return f"{value:>{width}.{digits}g}"
-
-
-def _difference(value, paper):
-    if (value is None or paper is None or isinstance(value, (bool, np.bool_))
-            or isinstance(paper, bool) or paper == 0 or not np.isfinite(value)):
-        return ""
-    d = 100 * (value - paper) / abs(paper)
-    return f"{d:+.0f} %" if abs(d) >= 100 else f"{d:+.2g} %"
-
-
-def _paper_figures(folder, models, progress):
-    import matplotlib.pyplot as plt
-
-    from . import plotting
-
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    v0 = kmh(PAPER["v0_kmh"])
-    h1, h2, tm = models["hybrid1"], models["hybrid2"], models["two-mass"]
-    r1, r2 = h1.crash(v0), h2.crash(v0)
-    written = []
-
-    def save(fig, name):
-        _savefig(fig, folder / name)
-        written.append(folder / name)
-        progress(f"wrote {folder / name}")
-
-    fig, _ = plotting.plot_kinematics(None, r1, r2, title=f"Hybrid models at {PAPER['v0_kmh']:g} "
-                                      "km/h (model side of the paper's Figs. 8–10)")
-    save(fig, "paper_kinematics.png")
-    fig, axes = plt.subplots(3, 1, figsize=(7.0, 10.0), sharex=True)
-    plotting.plot_energy(None, r1, r2, breakdown=0, axes=axes[:2])
-    plotting.plot_energy_breakdown(r2, axes[2])
-    save(fig, "paper_energy.png")
-    tr = tm.crash(kmh(PAPER["two_mass"]["v0_kmh"]))
-    fig, ax = plt.subplots(figsize=(7.0, 3.8))
-    ax.plot(tr.time * 1e3, tr.output("x1"), label="x1, fore-frame m1")
-    ax.plot(tr.time * 1e3, tr.crush, label="x2, aft-frame m2")
-    ax.set_xlabel("time [ms]")
-    ax.set_ylabel("displacement [m]")
-    ax.set_title(f"Two-mass example at {PAPER['two_mass']['v0_kmh']:g} km/h (the paper's Fig. 2)")
-    ax.grid(True, alpha=0.3)
-    ax.legend()
-    save(fig, "paper_two_mass.png")
-    fig, _ = plotting.plot_pole_zero(h1, h2, tm)
-    save(fig, "paper_pole_zero.png")
-    fig, _ = plotting.plot_bode(h1, h2, tm)
-    save(fig, "paper_bode.png")
-    return written
-
-
 def _cmd_paper(args, out, err, progress, argv):
-    sections, models = _paper_rows()
+    from . import paper
+
+    sections = paper.rows()
     if args.out:
         _use_agg()
-        _paper_figures(args.out, models, progress)
+        import matplotlib.pyplot as plt
+
+        folder = Path(args.out)
+        folder.mkdir(parents=True, exist_ok=True)
+        figures = paper.figures()
+        try:
+            for name, fig in figures.items():
+                _savefig(fig, folder / name)
+                progress(f"wrote {folder / name}")
+        finally:
+            for fig in figures.values():
+                plt.close(fig)
     if args.json:
         print(_json({"sections": [{"title": title, "rows": [
-            {"quantity": label, "unit": unit, "crashctl": value, "paper": paper}
-            for label, unit, value, paper in rows]} for title, rows in sections]}), file=out)
+            {"quantity": label, "unit": unit, "crashctl": value, "paper": quoted}
+            for label, unit, value, quoted in rows]} for title, rows in sections]}), file=out)
         return 0
-    lines = ["Pawlus et al., hybrid models of a vehicle crash: the model results recomputed.",
-             "'crashctl' values are computed by crashctl; 'paper' values are quoted from the paper.",
-             ""]
-    for title, rows in sections:
-        lines += textwrap.wrap(title, 88, subsequent_indent="  ")
-        lines += [f"  {'quantity':<46}{'crashctl':>12}{'paper':>11}{'difference':>11}"]
-        for label, unit, value, paper in rows:
-            q = label + (f" [{unit}]" if unit else "")
-            lines.append(f"  {q:<46}{_cell(value, 12)}{_cell(paper, 11)}"
-                         f"{_difference(value, paper):>11}")
-        lines.append("")
-    lines.append("\n".join(textwrap.wrap(
-        f"Not reproduced: the Fig. 7 fit to the test (paper: RMSE = {PAPER['fig7_fit']['rmse']} m, "
-        f"SSE = {PAPER['fig7_fit']['sse']} m²) needs the paper's measurement, which is not "
-        "distributed; the test side of Table 4 is quoted only.", 88)))
-    print("\n".join(lines), file=out)
+    print(paper.table(sections), file=out)
     return 0
 
 
@@ -775,8 +702,8 @@ def _add_data_options(p, file_nargs):
                                      "builtin default 93")
     g.add_argument("--average", action="store_true",
                    help="average the selected NHTSA channels (e.g. --channel 93,94 --average)")
-    g.add_argument("--cfc", type=_cfc, default=60.0, metavar="CLASS",
-                   help="SAE J211 CFC filter class (default 60); 'none' to skip; a channel "
+    g.add_argument("--cfc", type=_cfc, default=float(CFC), metavar="CLASS",
+                   help=f"SAE J211 CFC filter class (default {CFC:g}); 'none' to skip; a channel "
                         "already filtered at this class or lower is not filtered again")
     g.add_argument("--v0", type=_speed, metavar="SPEED",
                    help="impact speed, overrides the file's (57.09kmh, or m/s without a unit)")
@@ -800,24 +727,65 @@ def _add_data_options(p, file_nargs):
     return f
 
 
-def _add_model_parameters(p):
+def _add_model_parameters(p, models):
+    """One flag per parameter of the given models, and the coefficients of those offering them."""
     g = p.add_argument_group("model parameters (SI units unless a unit is given)")
-    for name in ("k", "k1", "k2"):
-        g.add_argument(f"--{name}", type=_stiffness, metavar="N/m", help=f"stiffness {name} [N/m]")
-    for name in ("c", "c1", "c2"):
-        g.add_argument(f"--{name}", type=_damping, metavar="Ns/m",
-                       help=f"damping coefficient {name} [N·s/m]")
-    for name in ("m", "m1", "m2"):
-        g.add_argument(f"--{name}", type=_mass, metavar="kg", help=f"mass {name} [kg]")
-    h = p.add_argument_group("hybrid models: characteristic coefficients instead of k1, k2, c "
-                             "(s³ − t s² + u s − v, paper's signs: t < 0, u > 0, v < 0; with --m)")
-    h.add_argument("--t", type=_coefficient, metavar="1/s", help="coefficient t [1/s]")
-    h.add_argument("--u", type=_coefficient, metavar="1/s²", help="coefficient u [1/s²]")
-    h.add_argument("--v", type=_coefficient, metavar="1/s³", help="coefficient v [1/s³]")
+    for name, declared in _parameter_flags().items():
+        declared = [(model, spec) for model, spec in declared if model in models]
+        if not declared:
+            continue
+        units = {spec.unit for _, spec in declared}
+        roles = {spec.role for _, spec in declared}
+        unit = units.pop() if len(units) == 1 else None
+        role = roles.pop() if len(roles) == 1 else "parameter"
+        what = role if role != "other" else "parameter"
+        g.add_argument(f"--{name}", dest=f"param_{name}", metavar=unit or "VALUE",
+                       help=f"{what} {name}" + (f" [{unit}]" if unit else "")
+                            + f" of {', '.join(model for model, _ in declared)}")
+    offering = {m: c for m, c in _with_coefficients().items() if m in models}
+    if not offering:
+        return
+    names = dict.fromkeys(n for c in offering.values() for n in c)
+    rest = dict.fromkeys(n for m in offering for n in _coefficient_parameters(MODELS[m]))
+    h = p.add_argument_group(f"characteristic coefficients instead of the parameters "
+                             f"({', '.join(offering)}; with {_flags(rest)})")
+    for name in names:
+        h.add_argument(f"--{name}", dest=f"coef_{name}", type=_coefficient, metavar="NUMBER",
+                       help=f"coefficient {name} [SI], with the signs of the model's "
+                            "from_coefficients")
+
+
+def _models_epilog(models):
+    """Each model's flags, for the end of a command's help."""
+    lines = []
+    for name in models:
+        cls = MODELS[name]
+        own = _coefficient_names(cls)
+        alt = (f" (or {' '.join('--' + n for n in own)} "
+               f"{' '.join('--' + n for n in _coefficient_parameters(cls))})" if own else "")
+        lines.append(f"{name}: {' '.join('--' + n for n in cls.parameter_names())}{alt}")
+    return "Parameters of each model: " + "; ".join(lines) + ". "
 
 
 def build_parser():
-    """The argparse parser of the ``crashctl`` command."""
+    """The argparse parser of the ``crashctl`` command.
+
+    The model choices and parameter flags come from the registry
+    `crashctl.MODELS`, so every registered model is offered.
+
+    Examples
+    --------
+    >>> args = build_parser().parse_args(["simulate", "kelvin", "--k", "400kN/m", "--c", "2e4",
+    ...                                   "--m", "1500", "--v0", "15"])
+    >>> args.model, args.param_k
+    ('kelvin', '400kN/m')
+    """
+    from .fitting import DEFAULT_MODELS
+
+    names = tuple(MODELS)
+    convertible = _convertible()
+    two_phase = (f"each also with {TWO_PHASE_SUFFIX} for a two-phase model (loading, then "
+                 "elastic unloading)")
     parser = _Parser(prog="crashctl", allow_abbrev=False,
                      description="Lumped-parameter vehicle crash models as python-control "
                                  "systems: crash-test reports, model fits, simulations and the "
@@ -825,20 +793,19 @@ def build_parser():
                      epilog=_UNITS_HELP + " Errors print one line and exit with status 2.")
     parser.add_argument("--version", action="version", version=f"crashctl {__version__}")
     parser.add_argument("--debug", action="store_true",
-                        help="show the Python traceback of an unexpected error")
+                        help="show the Python traceback of an error")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
     p = sub.add_parser("report", allow_abbrev=False, epilog=_UNITS_HELP,
                        help="fit every model to a test and write a report folder",
-                       description="Read a crash test, filter (CFC 60) and integrate it, fit "
-                                   "every model and write a report folder: summary.md, "
+                       description=f"Read a crash test, filter (CFC {CFC:g}) and integrate it, "
+                                   "fit every model and write a report folder: summary.md, "
                                    "results.json and PNG figures. Progress goes to stderr; "
                                    "the report's path is printed on stdout.")
     f = _add_data_options(p, "*")
-    f.add_argument("--models", type=_models_list, default=_LTI_AND_TWO_PHASE, metavar="LIST",
-                   help="comma-separated models to fit, any of " + ", ".join(_MODEL_NAMES)
-                        + " or a single-mass one with +unloading (default: "
-                        + ",".join(_LTI_AND_TWO_PHASE) + ")")
+    f.add_argument("--models", type=_models_list, default=tuple(DEFAULT_MODELS), metavar="LIST",
+                   help="comma-separated models to fit, any of " + ", ".join(names)
+                        + f", {two_phase} (default: " + ",".join(DEFAULT_MODELS) + ")")
     p.add_argument("--out", default="crashctl-report", metavar="DIR",
                    help="report folder (default ./crashctl-report); an existing crashctl report "
                         "there is replaced once the new one is complete")
@@ -851,11 +818,12 @@ def build_parser():
                        description="Fit one model to a crash test and print its parameters, "
                                    "goodness of fit and metrics.")
     f = _add_data_options(p, "?")
-    f.add_argument("--model", type=_model_name, default="hybrid1", metavar="MODEL",
-                   help="model to fit: " + ", ".join(_MODEL_NAMES) + ", or a single-mass one "
-                        "with +unloading for a two-phase model (default hybrid1)")
+    f.add_argument("--model", type=_model_name, default=_DEFAULT_FIT_MODEL, metavar="MODEL",
+                   help="model to fit: " + ", ".join(names) + f", {two_phase} "
+                        f"(default {_DEFAULT_FIT_MODEL})")
     f.add_argument("--mass-split", type=float, metavar="RATIO",
-                   help="two-mass only: m1/(m1+m2), fitted when not given")
+                   help="a model with two masses only: the first mass's share of the total, "
+                        "fitted when not given")
     p.add_argument("--json", action="store_true",
                    help="print one JSON object (SI units) instead of the text report")
     p.add_argument("-v", "--verbose", action="store_true",
@@ -870,22 +838,24 @@ def build_parser():
                                    "A test that fails is a row with the reason; the batch goes on.")
     p.add_argument("paths", nargs="+", metavar="FOLDER", help="folders of tests, or test files")
     f = _add_data_options(p, None)
-    f.add_argument("--model", type=_model_name, default="hybrid1", metavar="MODEL",
-                   help="model to fit (default hybrid1; +unloading for a two-phase model)")
+    f.add_argument("--model", type=_model_name, default=_DEFAULT_FIT_MODEL, metavar="MODEL",
+                   help=f"model to fit (default {_DEFAULT_FIT_MODEL}; {TWO_PHASE_SUFFIX} for a "
+                        "two-phase model)")
     p.add_argument("--out", default="results.csv", metavar="FILE",
                    help="CSV table to write (default results.csv)")
     p.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
     p.add_argument("--workers", type=int, metavar="N",
                    help="worker processes (default one per core)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(handler=_cmd_batch)
+    # the fitting options reach the fit only when given (see _cmd_batch)
+    p.set_defaults(handler=_cmd_batch, window=None, objective=None)
 
-    p = sub.add_parser("simulate", allow_abbrev=False, epilog=_UNITS_HELP,
+    p = sub.add_parser("simulate", allow_abbrev=False, epilog=_models_epilog(names) + _UNITS_HELP,
                        help="crash response of a model with given parameters",
                        description="Exact crash response of a model at impact speed --v0: "
                                    "poles, kinematics and metrics.")
-    p.add_argument("model", type=_lti_model_name, metavar="MODEL", help=", ".join(_MODEL_NAMES))
-    _add_model_parameters(p)
+    p.add_argument("model", type=_lti_model_name, metavar="MODEL", help=", ".join(names))
+    _add_model_parameters(p, names)
     p.add_argument("--v0", type=_speed, required=True, metavar="SPEED",
                    help="impact speed (35kmh, or m/s without a unit)")
     p.add_argument("--duration", type=_duration, metavar="TIME",
@@ -898,14 +868,15 @@ def build_parser():
     p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
     p.set_defaults(handler=_cmd_simulate)
 
-    p = sub.add_parser("convert", allow_abbrev=False, epilog=_UNITS_HELP,
-                       help="the equivalent other hybrid model, by (7)-(9)",
-                       description="Convert a hybrid model into the dynamically equivalent "
-                                   "hybrid of the other kind (the same transfer function, the "
-                                   "paper's eqs. (7)–(9)).")
-    p.add_argument("model", choices=("hybrid1", "hybrid2"), metavar="{hybrid1,hybrid2}",
+    p = sub.add_parser("convert", allow_abbrev=False,
+                       epilog=_models_epilog(convertible) + _UNITS_HELP,
+                       help="a dynamically equivalent model (the same transfer function)",
+                       description="Convert a model into its dynamically equivalent model of "
+                                   "another structure (the same transfer function; for the "
+                                   "paper's hybrids its eqs. (7)–(9)).")
+    p.add_argument("model", choices=convertible, metavar="{" + ",".join(convertible) + "}",
                    help="the model given")
-    _add_model_parameters(p)
+    _add_model_parameters(p, convertible)
     p.add_argument("--json", action="store_true", help="print one JSON object (SI units)")
     p.set_defaults(handler=_cmd_convert, quiet=False)
 
@@ -918,6 +889,7 @@ def build_parser():
     p.add_argument("--json", action="store_true", help="print the rows as one JSON object")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
     p.set_defaults(handler=_cmd_paper)
+    parser.commands = tuple(sub.choices)
     return parser
 
 
@@ -927,6 +899,11 @@ def _one_line(text):
 
 def main(argv=None, *, stdout=None, stderr=None):
     """Run the ``crashctl`` command; returns the exit status (0 ok, 2 error).
+
+    A `crashctl.CrashctlError`, an `OSError` or a `ValueError` (a bad file,
+    value or option) is printed as one line ``crashctl: error: ...`` and
+    gives status 2; any other exception is a bug and propagates with its
+    traceback.
 
     Parameters
     ----------
@@ -964,7 +941,8 @@ def main(argv=None, *, stdout=None, stderr=None):
     except SystemExit as exc:        # --help, --version
         return exc.code if isinstance(exc.code, int) else 0
     if args.command is None:
-        return fail("give a command: report, fit, simulate, convert or paper "
+        commands = parser.commands
+        return fail(f"give a command: {', '.join(commands[:-1])} or {commands[-1]} "
                     "(crashctl --help, crashctl COMMAND --help)")
     quiet = getattr(args, "quiet", False)
 
@@ -986,8 +964,9 @@ def main(argv=None, *, stdout=None, stderr=None):
             except (OSError, ValueError):
                 pass
         return 1
-    except (CrashDataError, ValueError, TypeError, FileNotFoundError, OSError,
-            RuntimeError) as exc:
+    # Much of the library still raises a plain ValueError for a bad value; a TypeError,
+    # RuntimeError or any other exception is a bug and keeps its traceback.
+    except (CrashctlError, OSError, ValueError) as exc:
         if debug:
             raise
         if isinstance(exc, OSError) and not isinstance(exc, CrashDataError) and exc.filename:

@@ -15,7 +15,8 @@ The figures follow the seed paper: `plot_kinematics` its Figs. 8–10
 Fig. 11 (absorbed and kinetic energy) with the energy bookkeeping of one model
 (kinetic + stored per spring + dissipated per damper = ½ M v0²),
 `plot_pole_zero` and `plot_bode` the models as python-control systems
-(`control.pole_zero_plot`, `control.bode_plot` on ``model.tf()``).
+(`control.pole_zero_plot`, `control.bode_plot` on ``model.crush_tf()``, the
+force on the measured mass to its crush).
 
 Examples
 --------
@@ -29,7 +30,7 @@ Examples
 import numpy as np
 
 from .kinematics import Kinematics
-from .models import CrashModel, CrashResponse, TwoMass
+from .models import MODELS, CrashResponse
 from .units import G0
 
 __all__ = ["plot_kinematics", "plot_energy", "plot_energy_breakdown", "plot_pole_zero",
@@ -39,8 +40,9 @@ _SIGNALS = {"acceleration": ("acceleration [g]", 1.0 / G0),
             "velocity": ("velocity [m/s]", 1.0),
             "crush": ("crush [m]", 1.0)}
 _TEST_STYLE = {"color": "black", "lw": 2.0}
-_MODEL_COLORS = {"spring-mass": "tab:gray", "kelvin": "tab:blue", "maxwell": "tab:green",
-                 "hybrid1": "tab:red", "hybrid2": "tab:orange", "two-mass": "tab:purple"}
+#: one colour per registered model, by its place in the registry
+_PALETTE = ("tab:gray", "tab:blue", "tab:green", "tab:red", "tab:orange", "tab:purple",
+            "tab:brown", "tab:pink", "tab:olive", "tab:cyan")
 
 
 # ---------------------------------------------------------------------------
@@ -107,13 +109,38 @@ def curves(test, *models):
     return out
 
 
-def _model_style(name, index):
+def _registry_position(name):
+    """Where a model name stands in the registry (None for an unregistered model)."""
+    names = list(MODELS)
+    return names.index(name) if name in names else None
+
+
+def _linear(model):
+    """The linear system of a model: itself, a two-phase model's loading law, or None."""
+    if _is_system(model):
+        return model
+    law = getattr(model, "loading", None)
+    return law if _is_system(law) else None
+
+
+def _is_system(model):
+    return not isinstance(model, type) and callable(getattr(model, "crush_tf", None))
+
+
+def _model_style(model, index):
+    """Line style of a model's curves: its colour, dashed or dash-dotted where it needs telling apart."""
     style = {"lw": 1.4}
-    base = name[:-len("+unloading")] if name.endswith("+unloading") else name
-    style["color"] = _MODEL_COLORS.get(base, f"C{index % 10}")
-    if base == "hybrid2":
-        style["ls"] = "--"      # drawn over hybrid 1: equivalent models coincide
-    if base != name:
+    # a two-phase model takes its loading law's colour
+    law = getattr(model, "loading", None)
+    base = model if law is None else law
+    position = _registry_position(getattr(base, "name", None))
+    style["color"] = f"C{index % 10}" if position is None else _PALETTE[position % len(_PALETTE)]
+    equivalents = getattr(base, "equivalents", None)
+    if not isinstance(base, type) and callable(equivalents):
+        names = [n for n in equivalents() if _registry_position(n) is not None]
+        if names and min(names, key=_registry_position) != base.name:
+            style["ls"] = "--"      # drawn over an equivalent model, whose curves it covers
+    if law is not None:
         style["ls"] = "-."      # a loading law with elastic unloading
         style["lw"] = 1.1
     return style
@@ -154,8 +181,9 @@ def plot_kinematics(test, *models, signals=("acceleration", "velocity", "crush")
     test : Kinematics, Pulse or None
         The measured test, drawn in black (None: models only).
     *models : CrashResponse, FitResult or Comparison
-        Model responses, drawn in one colour per model type (hybrid 2
-        dashed, so that it shows over an equivalent hybrid 1).
+        Model responses, drawn in one colour per model (a model with a
+        dynamically equivalent form registered before it dashed, so that it
+        shows over that one; two-phase models dash-dotted).
     signals : sequence of str, optional
         Which of ``"acceleration"``, ``"velocity"``, ``"crush"`` to plot, top to bottom.
     axes : sequence of matplotlib Axes, optional
@@ -192,7 +220,7 @@ def plot_kinematics(test, *models, signals=("acceleration", "velocity", "crush")
     fig, axes = _axes(axes, len(signals), (7.0, 2.3 * len(signals) + 0.7))
     for i, ((kin, _, model), label) in enumerate(zip(items, names)):
         style = _TEST_STYLE if model is None and i == 0 and test is not None else \
-            _model_style(model.name if model is not None else label, i)
+            _model_style(model, i)
         for ax, signal in zip(axes, signals):
             _, factor = _SIGNALS[signal]
             ax.plot(kin.time * 1e3, getattr(kin, signal) * factor, label=label, **style)
@@ -329,7 +357,7 @@ def plot_energy(test, *models, breakdown=True, axes=None, labels=None):
         if kin.mass is None:
             raise ValueError(f"{label}: the kinematics have no mass, so no energies")
         style = _TEST_STYLE if model is None and i == 0 and test is not None else \
-            _model_style(model.name if model is not None else label, i)
+            _model_style(model, i)
         t = kin.time * 1e3
         ax.plot(t, kin.absorbed_energy / 1e3, label=f"{label} absorbed", **style)
         dotted = dict(style, ls=":")
@@ -349,23 +377,36 @@ def plot_energy(test, *models, breakdown=True, axes=None, labels=None):
 # python-control views
 
 def _model(item):
-    if isinstance(item, CrashModel):
-        return item
-    model = getattr(item, "model", None)
-    if isinstance(model, CrashModel):
-        return model
-    if hasattr(item, "loading") or hasattr(model, "loading"):
-        raise TypeError(f"{getattr(model, 'name', None) or item.name} is not a linear time-invariant "
-                        "system (it switches to unloading); plot its loading law, model.loading")
+    """The linear model of a model, a response or a fit."""
+    for candidate in (item, getattr(item, "model", None)):
+        if _is_system(candidate):
+            return candidate
+        if getattr(candidate, "loading", None) is not None:
+            raise TypeError(f"{candidate.name} is not a linear time-invariant system (it switches "
+                            "to unloading); plot its loading law, model.loading")
     raise TypeError(f"expected a crash model, a CrashResponse or a FitResult, got {type(item).__name__}")
 
 
 def transfer_function(model):
     """The SISO force-to-crush transfer function plotted for a model [m/N].
 
-    ``model.tf()`` for the single-mass models; for `TwoMass` (whose ``tf()``
-    is 2×2) the channel from the force on m2 to the crush of m2, the
-    passenger compartment where the accelerometer sits.
+    ``model.crush_tf()``: from the force on the measured mass to its crush
+    (for `TwoMass`, whose ``tf()`` is 2×2, from the force on m2 to the
+    crush of m2, the passenger compartment where the accelerometer sits).
+
+    Parameters
+    ----------
+    model : CrashModel, CrashResponse or FitResult
+
+    Returns
+    -------
+    control.TransferFunction
+
+    Raises
+    ------
+    TypeError
+        For anything else, and for a two-phase model (not a linear system;
+        its loading law, ``model.loading``, is).
 
     Examples
     --------
@@ -375,42 +416,70 @@ def transfer_function(model):
     >>> G.ninputs, G.noutputs, G.output_labels
     (1, 1, ['x2'])
     """
-    model = _model(model)
-    G = model.tf()
-    if isinstance(model, TwoMass):
-        G = G[1, 1]
-    return G
+    return _model(model).crush_tf()
 
 
-def _is_lti(item):
-    return isinstance(getattr(item, "model", item), CrashModel)
+#: poles and zeros this many times faster than the median are kept out of the default view
+_SPREAD = 1e4
+
+
+def _in_view(values):
+    """Which of `values` lie within `_SPREAD` times the median nonzero magnitude.
+
+    A fit that runs a parameter to its search bound leaves a pole (and a
+    zero) many decades away from the others; scaling the view to it would
+    flatten every other model onto the origin.
+    """
+    mag = np.abs(np.asarray(values))
+    nonzero = mag[mag > 0]
+    if not nonzero.size:
+        return np.ones(mag.shape, bool)
+    return mag <= _SPREAD * np.median(nonzero)
+
+
+def _label(model, G):
+    """A model's name, with the channel plotted where the model has several masses."""
+    if getattr(model, "measured", None) is None:
+        return model.name
+    return f"{model.name} ({G.input_labels[0]} → {G.output_labels[0]})"
 
 
 def _systems(models, labels):
-    given = _expand(models)
-    # fits of models that are not linear systems (a loading law with unloading) are skipped
-    # when they come inside a Comparison; given on their own they are an error
-    flat = []
+    """(linear models, their transfer functions, labels, models that style them)."""
+    entries = []
     for m in models:
         if hasattr(m, "results") and hasattr(m, "best"):
-            flat.extend(r for r in m.results if _is_lti(r))
+            # inside a Comparison a two-phase fit is shown by its loading law, named as such;
+            # given on its own it is an error (it is not a linear system)
+            for r in m.results:
+                law = _linear(r.model)
+                if law is None:
+                    continue
+                G = law.crush_tf()
+                name = _label(law, G) if law is r.model else f"{r.model.name}: loading law"
+                entries.append((law, G, name, r.model))
         else:
-            flat.extend(_expand([m]))
-    items = [_model(m) for m in flat]
-    if not items:
-        raise ValueError("give at least one model" if not given else
+            for item in _expand([m]):
+                law = _model(item)
+                G = law.crush_tf()
+                entries.append((law, G, _label(law, G), law))
+    if not entries:
+        raise ValueError("give at least one model" if not _expand(models) else
                          "none of the models is a linear time-invariant system")
-    systems = [transfer_function(m) for m in items]
-    defaults = [m.name + (" (F2 → x2)" if isinstance(m, TwoMass) else "") for m in items]
-    return items, systems, _labels(labels, len(items), defaults)
+    items, systems, defaults, styled = (list(x) for x in zip(*entries))
+    return items, systems, _labels(labels, len(items), defaults), styled
 
 
 def plot_pole_zero(*models, ax=None, labels=None, title="Pole-zero map: force → crush"):
     """Pole-zero map of models' force-to-crush transfer functions (`control.pole_zero_plot`).
 
+    Poles and zeros many decades faster than the others (a fit that ran to
+    a search bound) are drawn but left out of the view; the title counts them.
+
     Parameters
     ----------
     *models : CrashModel, CrashResponse, FitResult or Comparison
+        A Comparison's two-phase fits are shown by their loading laws.
     ax : matplotlib Axes, optional
     labels : sequence of str, optional
         One per model; default the model names.
@@ -434,18 +503,31 @@ def plot_pole_zero(*models, ax=None, labels=None, title="Pole-zero map: force �
 
     from matplotlib.lines import Line2D
 
-    items, systems, names = _systems(models, labels)
+    items, systems, names, styled = _systems(models, labels)
     if ax is None:
         fig, ax = plt.subplots(figsize=(6.4, 4.8))
     handles = []
-    for i, (model, G, name) in enumerate(zip(items, systems, names)):
-        color = _model_style(model.name, i)["color"]
-        # hybrid 2 drawn larger, so that it rings an equivalent hybrid 1's markers
-        size = 13 if model.name == "hybrid2" else 7
+    for i, (G, name, model) in enumerate(zip(systems, names, styled)):
+        color = _model_style(model, i)["color"]
+        # every other model drawn larger, so that its markers ring those of the one before:
+        # equivalent models fit alike, so they sit next to each other in a ranking
+        size = 13 if i % 2 else 7
         ct.pole_zero_plot(G, ax=ax, color=color, marker_size=size, title=title)
         handles.append(Line2D([], [], color=color, marker="x", ms=7, ls="", label=name))
     ax.legend(handles=handles, loc="best", fontsize="small", title="× poles, ○ zeros",
               title_fontsize="small")
+    points = np.concatenate([np.concatenate([G.poles(), G.zeros()]) for G in systems])
+    shown = _in_view(points)
+    if not shown.all():
+        inside, outside = points[shown], points[~shown]
+        re = np.concatenate([inside.real, [0.0]])
+        im = np.abs(inside.imag).max(initial=0.0)
+        pad_x = 0.08 * (re.max() - re.min()) or 1.0
+        pad_y = 0.08 * 2 * im or 1.0
+        ax.set_xlim(re.min() - pad_x, re.max() + pad_x)
+        ax.set_ylim(-im - pad_y, im + pad_y)
+        ax.set_title(f"{title}\n({outside.size} beyond the view, up to |s| = "
+                     f"{np.abs(outside).max():.3g} 1/s)", fontsize="medium")
     ax.set_xlabel("real part [1/s]")
     ax.set_ylabel("imaginary part [rad/s]")
     ax.axvline(0.0, color="0.7", lw=0.6, zorder=0)
@@ -457,11 +539,14 @@ def plot_bode(*models, axes=None, labels=None, omega_limits=None, omega_num=None
     """Bode plot of models' force-to-crush transfer functions (`control.bode_plot`).
 
     Magnitude in m/N (the static value is the structure's compliance), phase
-    in degrees, frequency in rad/s.
+    in degrees, frequency in rad/s. By default the frequencies span two
+    decades beyond the poles, leaving out poles many decades faster than
+    the others (a fit that ran to a search bound).
 
     Parameters
     ----------
     *models : CrashModel, CrashResponse, FitResult or Comparison
+        A Comparison's two-phase fits are shown by their loading laws.
     axes : array of 2 Axes, optional
         Magnitude and phase axes.
     labels : sequence of str, optional
@@ -486,17 +571,19 @@ def plot_bode(*models, axes=None, labels=None, omega_limits=None, omega_num=None
     import control as ct
     import matplotlib.pyplot as plt
 
-    items, systems, names = _systems(models, labels)
+    items, systems, names, styled = _systems(models, labels)
     if omega_limits is None:
         p = np.abs(np.concatenate([m.poles() for m in items]))
+        p = p[p > 0]
+        p = p[_in_view(p)]
         p = p[p > 1e-9 * p.max()]
         omega_limits = (10 ** np.floor(np.log10(p.min() / 10)), 10 ** np.ceil(np.log10(p.max() * 10)))
     if axes is None:
         fig, axes = plt.subplots(2, 1, sharex=True, squeeze=False, figsize=(6.4, 5.6))
     else:
         axes = np.asarray(axes, dtype=object).reshape(2, 1)
-    for i, (model, G, name) in enumerate(zip(items, systems, names)):
-        style = _model_style(model.name, i)
+    for i, (G, name, model) in enumerate(zip(systems, names, styled)):
+        style = _model_style(model, i)
         cp = ct.bode_plot(G, ax=axes, label=name, omega_limits=omega_limits,
                           omega_num=omega_num, title=title, **style)
     axes = np.asarray(cp.axes).ravel()

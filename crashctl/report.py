@@ -14,18 +14,19 @@
     fitted models as python-control systems.
 
 The report is assembled in a hidden temporary folder beside the target and
-moved into place only when it is complete: an error never leaves a
-half-written report, and an existing report is replaced only by a finished one.
-A target that exists but is not a crashctl report (nor empty) is never replaced.
+moved into place only when it is complete (`crashctl.io.atomic.replace_folder`):
+an error never leaves a half-written report, and an existing report is
+replaced only by a finished one. A target that exists but is not a crashctl
+report (nor empty) is never replaced.
+
+Everything model-specific the report states — parameter units, characteristic
+coefficients, poles, equivalent models, which mass a response refers to — it
+asks the model for, so a newly registered model is reported like the others.
 """
 
 import json
 import math
-import os
 import re
-import secrets
-import shutil
-import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -33,34 +34,21 @@ import numpy as np
 
 from . import __version__, plotting
 from .fitting import DEFAULT_MODELS, compare
+from .io import atomic
 from .kinematics import Kinematics
-from .models import CrashModel, TwoMass
+from .metrics import COMPARED, METRICS
+from .models import MODELS
+from .plotting import _is_system, _linear
 from .units import G0, to_kmh
 
 __all__ = ["DEFAULT_MODELS", "fit_models", "write_report", "write_reports", "results_dict", "summary_markdown",
-           "jsonable", "check_target", "replace_folder"]
-
-#: The models fitted by default, in the order of the seed paper's discussion.
+           "jsonable", "check_target", "replace_folder", "polynomial_text", "equivalents"]
 
 FIGURES = ("kinematics.png", "energy.png", "pole_zero.png", "bode.png")
 _MARKER = "crashctl_version"
-
-_METRICS = (  # key, label, unit, factor from SI
-    ("max_crush", "maximum dynamic crush C", "m", 1.0),
-    ("time_of_max_crush", "time of maximum crush t_m", "ms", 1e3),
-    ("separation_time", "separation (end of contact)", "ms", 1e3),
-    ("rebound_velocity", "rebound velocity v′", "m/s", 1.0),
-    ("restitution", "coefficient of restitution e", "", 1.0),
-    ("delta_v", "velocity change ΔV", "m/s", 1.0),
-    ("peak_deceleration", "peak deceleration", "g", 1 / G0),
-    ("time_of_peak_deceleration", "time of peak deceleration", "ms", 1e3),
-    ("mean_deceleration", "mean deceleration ΔV/t_sep", "g", 1 / G0),
-    ("energy_absorbed", "crush energy ΔE = ½mv0²", "kJ", 1e-3),
-    ("energy_dissipated", "dissipated energy ΔE′ = (1 − e²)ΔE", "kJ", 1e-3),
-)
-_FIT_METRICS = ("max_crush", "time_of_max_crush", "rebound_velocity", "restitution",
-                "peak_deceleration")
-_UNITS = {"k": "N/m", "c": "N·s/m", "m": "kg", "x": "m"}
+#: names of the characteristic coefficients, in the order a model gives them
+_COEFFICIENT_NAMES = "tuvwxyz"
+_SUPERSCRIPTS = str.maketrans("0123456789", "⁰¹²³⁴⁵⁶⁷⁸⁹")
 
 
 # ---------------------------------------------------------------------------
@@ -70,6 +58,15 @@ def jsonable(value):
     """`value` with numpy scalars and arrays, tuples and non-finite floats made JSON-ready.
 
     NaN and ±inf become None (``null``), so the output is strict JSON.
+
+    Parameters
+    ----------
+    value : object
+        Nested dicts, lists and tuples of numbers, numpy values and strings.
+
+    Returns
+    -------
+    object
 
     Examples
     --------
@@ -120,6 +117,105 @@ def _pole_text(model):
     return ", ".join(parts)
 
 
+def _registry_order(names):
+    """`names` sorted by where they stand in the model registry (unregistered ones last)."""
+    order = {name: i for i, name in enumerate(MODELS)}
+    return sorted(names, key=lambda name: order.get(name, len(order)))
+
+
+def equivalents(model):
+    """A model's dynamically equivalent forms by name, in registry order ({} if it has none).
+
+    A two-phase model answers for its loading law.
+
+    Parameters
+    ----------
+    model : CrashModel or TwoPhase
+
+    Returns
+    -------
+    dict
+        Name → model, the model itself included.
+
+    Examples
+    --------
+    >>> import crashctl as cc
+    >>> list(equivalents(cc.Hybrid2(k1=1.36e4, k2=5.98e5, c=1.87e4, m=873.0)))
+    ['hybrid1', 'hybrid2']
+    >>> equivalents(cc.Kelvin(k=4e5, c=2e4, m=1500.0))
+    {}
+    """
+    law = _linear(model)
+    found = {} if law is None else law.equivalents()
+    return {name: found[name] for name in _registry_order(found)}
+
+
+def polynomial_text(model, coefficients=None):
+    """The characteristic polynomial written in the convention of the model's coefficients.
+
+    The model states its coefficients (``model.coefficients``) with the signs
+    its source uses; they are matched against the monic characteristic
+    polynomial to write it out, e.g. ``s³ − t s² + u s − v`` for the seed
+    paper's hybrids. A two-phase model answers for its loading law.
+
+    Parameters
+    ----------
+    model : CrashModel or TwoPhase
+    coefficients : sequence of float, optional
+        Default: the model's.
+
+    Returns
+    -------
+    str or None
+        None when the model has no coefficients, or they do not match its
+        polynomial term by term.
+
+    Examples
+    --------
+    >>> import crashctl as cc
+    >>> polynomial_text(cc.Hybrid1(k1=1.3e4, k2=5.8e5, c=1.8e4, m=873.0))
+    's³ − t s² + u s − v'
+    >>> polynomial_text(cc.TwoMass(m1=450, m2=900, k1=1.1e6, k2=6.9e5, c1=1.3e4, c2=9.8e3))
+    's⁴ + t s³ + u s² + v s + w'
+    """
+    law = _linear(model)
+    if law is None:
+        return None
+    coefficients = law.coefficients if coefficients is None else coefficients
+    if coefficients is None:
+        return None
+    poly = law.characteristic_polynomial()
+    n = len(poly) - 1
+    if len(coefficients) != n or n > len(_COEFFICIENT_NAMES):
+        return None
+    text = "s" + str(n).translate(_SUPERSCRIPTS)
+    for i, (name, c) in enumerate(zip(_COEFFICIENT_NAMES, coefficients)):
+        p = poly[i + 1]
+        if math.isclose(p, c, rel_tol=1e-9, abs_tol=0.0):
+            sign = "+"
+        elif math.isclose(p, -c, rel_tol=1e-9, abs_tol=0.0):
+            sign = "−"
+        else:
+            return None
+        power = n - 1 - i
+        term = name if power == 0 else f"{name} s" + ("" if power == 1 else
+                                                      str(power).translate(_SUPERSCRIPTS))
+        text += f" {sign} {term}"
+    return text
+
+
+def _coefficients_line(model, coefficients, prefix):
+    """One sentence with a model's characteristic coefficients."""
+    names = _COEFFICIENT_NAMES
+    values = ", ".join(f"{n} = {c:.6g}" for n, c in zip(names, coefficients))
+    text = polynomial_text(model, coefficients)
+    if text is None:
+        return f"{prefix} coefficients: {values}"
+    # signs other than the monic polynomial's are the convention the model's source uses
+    convention = " (paper's signs)" if " − " in text else ""
+    return f"{prefix} polynomial {text}{convention}: {values}"
+
+
 def _test_name(kin, pulse):
     if pulse is not None:
         info = pulse.channel
@@ -139,7 +235,7 @@ def _split(data):
     else:
         raise TypeError(f"a report needs a Pulse or Kinematics, got {type(data).__name__}")
     if kin.mass is None:
-        raise ValueError("the test has no mass, needed to fit the models; give one (--mass, kg)")
+        raise ValueError("the test has no mass, needed to fit the models; give its mass [kg]")
     if kin.time[0] < 0:
         kin = kin.window(0.0, None)
     return kin, pulse
@@ -174,8 +270,10 @@ def results_dict(kin, comparison, *, pulse=None, source=None, command=None, opti
     dict
         Keys ``crashctl_version``, ``command``, ``test``, ``options``,
         ``ranking``, ``best``, ``models`` (by name, in rank order; each the
-        fit's ``FitResult.as_dict()`` plus ``rank``, ``poles``, ``pole_case``,
-        ``statistics_by_signal`` and, for hybrids, ``equivalent_hybrids``),
+        fit's ``FitResult.as_dict()`` plus ``rank``, ``statistics_by_signal``,
+        for a linear model ``poles`` and ``pole_case``, and for a model with
+        dynamically equivalent forms (or a loading law with them)
+        ``equivalent_hybrids``, their parameters by name, and ``constraints``),
         ``figures``.
     """
     test = {"name": _test_name(kin, pulse), "source": source,
@@ -195,13 +293,14 @@ def results_dict(kin, comparison, *, pulse=None, source=None, command=None, opti
         contact = getattr(result, "contact_statistics", None)
         if contact is not None:
             entry["contact_statistics"] = contact.as_dict()
-        if isinstance(result.model, CrashModel):
+        if _is_system(result.model):
             entry["poles"] = _poles(result.model)
             entry["pole_case"] = result.model.pole_case
-        if result.hybrid1 is not None:
-            entry["equivalent_hybrids"] = {"hybrid1": result.hybrid1.parameters,
-                                           "hybrid2": result.hybrid2.parameters}
-            entry["constraints"] = dict(result.constraints)
+        forms = equivalents(result.model)
+        if forms:
+            # the key keeps the name readers of earlier reports know
+            entry["equivalent_hybrids"] = {name: m.parameters for name, m in forms.items()}
+            entry["constraints"] = dict(_linear(result.model).constraints)
         models[result.model.name] = entry
     return jsonable({_MARKER: __version__, "command": command, "test": test,
                      "options": dict(options or {}),
@@ -212,7 +311,18 @@ def results_dict(kin, comparison, *, pulse=None, source=None, command=None, opti
 
 def summary_markdown(kin, comparison, *, pulse=None, source=None, command=None, options=None,
                      figures=()):
-    """The report's ``summary.md`` text (arguments as for `results_dict`)."""
+    """The report's ``summary.md`` text.
+
+    Parameters
+    ----------
+    kin, comparison, pulse, source, command, options, figures
+        As for `results_dict`.
+
+    Returns
+    -------
+    str
+        Markdown.
+    """
     name = _test_name(kin, pulse)
     lines = [f"# Crash-model report: {name}", ""]
     if command:
@@ -231,8 +341,9 @@ def summary_markdown(kin, comparison, *, pulse=None, source=None, command=None, 
     lines += ["| | |", "|---|---|"] + [f"| {k} | {v} |" for k, v in rows] + [""]
     m = kin.metrics
     lines += ["| metric | value | unit |", "|---|---:|---|"]
-    for key, label, unit, factor in _METRICS:
-        lines.append(f"| {label} | {_num(getattr(m, key), 4, factor)} | {unit} |")
+    for metric in METRICS:
+        lines.append(f"| {metric.label} | {_num(getattr(m, metric.key), 4, metric.factor)} | "
+                     f"{metric.display_unit} |")
     contact = [getattr(r, "contact_statistics", None) for r in comparison.results]
     has_contact = all(c is not None for c in contact)
     rmse = [r.statistics.rmse for r in comparison.results]
@@ -252,7 +363,7 @@ def summary_markdown(kin, comparison, *, pulse=None, source=None, command=None, 
               "|---:|---|---:|" + ("---:|" if has_contact else "") + "---:|---:|---:|---:|---:|---:|---:|"]
     for rank, r in enumerate(comparison.results, 1):
         st = r.statistics
-        errs = " | ".join(_percent(r.metrics[k]["error_percent"]) for k in _FIT_METRICS)
+        errs = " | ".join(_percent(r.metrics[k]["error_percent"]) for k in COMPARED)
         extra = f" {r.contact_statistics.rmse * 1e3:.2f} |" if has_contact else ""
         lines.append(f"| {rank} | {r.model.name} | {st.rmse * 1e3:.2f} |{extra} {st.rsquare:.5f} | "
                      f"{st.adjrsquare:.5f} | {errs} |")
@@ -261,35 +372,33 @@ def summary_markdown(kin, comparison, *, pulse=None, source=None, command=None, 
         model = r.model
         lines += [f"### {rank}. {model.name}", "", f"`{model!r}`", "",
                   "| parameter | value | standard error | unit |", "|---|---:|---:|---|"]
+        units = {spec.name: spec.unit for spec in model.parameter_specs()}
         for k, v in r.parameters.items():
             se = r.standard_errors.get(k)
             lines.append(f"| {k} | {_num(v, 6)} | {'fixed' if se is None else _num(se, 3)} | "
-                         f"{_UNITS.get(k[0], '')} |")
+                         f"{units.get(k, '')} |")
         lines.append("")
         if r.coefficients is not None:
-            if isinstance(model, TwoMass):
-                lines.append("Characteristic polynomial s⁴ + t s³ + u s² + v s + w: "
-                             + ", ".join(f"{n} = {c:.6g}" for n, c in zip("tuvw", r.coefficients)))
-            else:
-                lines.append("Characteristic polynomial s³ − t s² + u s − v (paper's signs): "
-                             + ", ".join(f"{n} = {c:.6g}" for n, c in zip("tuv", r.coefficients)))
-            lines.append("")
-        if r.hybrid1 is not None:
-            lines += [f"Dynamically equivalent hybrids (same transfer function, eqs. (7)–(9)): "
-                      f"`{r.hybrid1!r}` and `{r.hybrid2!r}`.", ""]
-        if isinstance(model, CrashModel):
+            lines += [_coefficients_line(model, r.coefficients, "Characteristic"), ""]
+        forms = equivalents(model)
+        if forms:
+            lines += ["Dynamically equivalent models (the same transfer function): "
+                      + " and ".join(f"`{m!r}`" for m in forms.values()) + ".", ""]
+        if _is_system(model):
             lines += [f"Poles [1/s]: {_pole_text(model)} ({model.pole_case}).", ""]
         st = r.statistics
         lines += [f"Goodness of fit (crush, {r.window[0] * 1e3:.4g}–{r.window[1] * 1e3:.4g} ms): "
                   f"SSE = {st.sse:.4g} m², R² = {st.rsquare:.5f}, adj. R² = {st.adjrsquare:.5f}, "
                   f"RMSE = {st.rmse * 1e3:.3f} mm, n = {st.n}.", ""]
         lines += ["| metric | test | model | error |", "|---|---:|---:|---:|"]
-        for key, label, unit, factor in _METRICS:
-            if key not in _FIT_METRICS:
+        for metric in METRICS:
+            if metric.key not in COMPARED:
                 continue
-            row = r.metrics[key]
-            lines.append(f"| {label}{' [' + unit + ']' if unit else ''} | "
-                         f"{_num(row['test'], 4, factor)} | {_num(row['model'], 4, factor)} | "
+            row = r.metrics[metric.key]
+            unit = metric.display_unit
+            lines.append(f"| {metric.label}{' [' + unit + ']' if unit else ''} | "
+                         f"{_num(row['test'], 4, metric.factor)} | "
+                         f"{_num(row['model'], 4, metric.factor)} | "
                          f"{_percent(row['error_percent'])} |")
         lines.append("")
         for note in r.notes:
@@ -300,8 +409,10 @@ def summary_markdown(kin, comparison, *, pulse=None, source=None, command=None, 
                                       "(the paper's Figs. 8–10)",
                     "energy.png": "Crush energy (the paper's Fig. 11) and the best model's "
                                   "energy bookkeeping",
-                    "pole_zero.png": "Pole-zero map of the fitted models (force → crush)",
-                    "bode.png": "Bode plot of the fitted models (force → crush)"}
+                    "pole_zero.png": "Pole-zero map of the fitted models (force → crush; "
+                                     "two-phase models by their loading law)",
+                    "bode.png": "Bode plot of the fitted models (force → crush; two-phase "
+                                "models by their loading law)"}
         for f in figures:
             lines += [f"![{captions.get(f, f)}]({f})", "", f"*{captions.get(f, f)}.*", ""]
     return "\n".join(lines).rstrip() + "\n"
@@ -324,19 +435,20 @@ def _save_figures(folder, kin, comparison, progress):
     results = list(comparison.results)
     fig, _ = plotting.plot_kinematics(kin, *results, title="Test and fitted models")
     save(fig, "kinematics.png")
+    # beside the best fit, the first registered of the linear models with equivalent forms
+    # (the seed paper's subject), unless that is the best fit
     shown = [comparison.best]
-    for name in ("hybrid1", "hybrid2"):
-        hits = [r for r in results if r.model.name == name]
-        if hits and hits[0] is not comparison.best:
-            shown.append(hits[0])
-            break
+    order = {name: i for i, name in enumerate(MODELS)}
+    paired = [r for r in results if r is not comparison.best and _is_system(r.model)
+              and equivalents(r.model)]
+    if paired:
+        shown.append(min(paired, key=lambda r: order.get(r.model.name, len(order))))
     fig, _ = plotting.plot_energy(kin, *shown, breakdown=True)
     save(fig, "energy.png")
-    lti = [r for r in results if isinstance(r.model, CrashModel)]
-    if lti:
-        fig, _ = plotting.plot_pole_zero(*lti)
+    if any(_linear(r.model) is not None for r in results):
+        fig, _ = plotting.plot_pole_zero(comparison)
         save(fig, "pole_zero.png")
-        fig, _ = plotting.plot_bode(*lti)
+        fig, _ = plotting.plot_bode(comparison)
         save(fig, "bode.png")
     return written
 
@@ -346,6 +458,9 @@ def _save_figures(folder, kin, comparison, progress):
 
 def _is_replaceable(target):
     """True if `target` is an empty folder or a crashctl report (results.json with the marker)."""
+    target = Path(target)
+    if not target.is_dir():
+        return False
     if not any(target.iterdir()):
         return True
     try:
@@ -357,6 +472,15 @@ def _is_replaceable(target):
 
 def check_target(target):
     """Raise ValueError unless `target` may become a report folder (absent, empty or a report).
+
+    Parameters
+    ----------
+    target : str or path-like
+
+    Raises
+    ------
+    ValueError
+        If `target` is a file, or a non-empty folder that is not a crashctl report.
 
     Examples
     --------
@@ -374,54 +498,39 @@ def check_target(target):
                              "output folder")
 
 
-def _new_folder(parent, prefix):
-    """A new, uniquely named folder with the default permissions (mkdtemp's are private)."""
-    for _ in range(100):
-        path = Path(parent) / f"{prefix}{secrets.token_hex(6)}"
-        try:
-            os.mkdir(path)
-        except FileExistsError:
-            continue
-        return path
-    raise FileExistsError(f"could not create a temporary folder in {parent}")
-
-
 @contextmanager
 def replace_folder(target):
-    """Build a folder in a temporary sibling, then move it to `target` (atomically per rename).
+    """Build a report folder in a temporary sibling, then move it to `target`.
 
-    Yields the temporary folder. On success an existing `target` (an empty
-    folder or an earlier crashctl report) is renamed away, the new folder
-    renamed into place and the old one removed; on any error the temporary
-    folder is removed and `target` is untouched.
+    `crashctl.io.atomic.replace_folder` with the report's own test of what
+    may be replaced: an empty folder or an earlier crashctl report. Yields
+    the temporary folder; on success it takes the place of `target`, on
+    any error it is removed and `target` is untouched.
+
+    Parameters
+    ----------
+    target : str or path-like
+        The report folder; missing parent folders are created.
 
     Raises
     ------
     ValueError
         If `target` is a file, or a non-empty folder that is not a crashctl report.
+    FileExistsError
+        If `target` stopped being replaceable while the report was written.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     with replace_folder(Path(tmp) / "report") as folder:
+    ...         _ = (folder / "results.json").write_text('{"crashctl_version": "0"}')
+    ...     sorted(p.name for p in Path(tmp).iterdir())
+    ['report']
     """
-    target = Path(target)
     check_target(target)
-    parent = target.parent if str(target.parent) else Path(".")
-    parent.mkdir(parents=True, exist_ok=True)
-    tmp = _new_folder(parent, f".{target.name}.tmp-")
-    try:
+    with atomic.replace_folder(target, replaceable=_is_replaceable) as tmp:
         yield tmp
-        if target.exists():
-            old = Path(tempfile.mkdtemp(dir=parent, prefix=f".{target.name}.old-"))
-            old.rmdir()
-            os.rename(target, old)
-            try:
-                os.rename(tmp, target)
-            except BaseException:
-                os.rename(old, target)
-                raise
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.rename(tmp, target)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
 
 
 def fit_models(data, *, models=DEFAULT_MODELS, window="end", objective="crush", progress=None):

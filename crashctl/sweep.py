@@ -19,12 +19,11 @@ import numpy as np
 
 from . import modal
 from ._validation import positive_array
+from .metrics import SWEPT
 from .models import get_model
+from .models.events import exact_metrics, restitution
 
 __all__ = ["sweep", "SweepResult"]
-
-_METRICS = ("max_crush", "time_of_max_crush", "separation_time", "rebound_velocity",
-            "restitution", "peak_deceleration", "time_of_peak_deceleration")
 
 
 @dataclass(frozen=True)
@@ -35,10 +34,11 @@ class SweepResult:
     ----------
     max_crush, time_of_max_crush, separation_time, rebound_velocity, restitution,
     peak_deceleration, time_of_peak_deceleration : ndarray
-        As `crashctl.CrashMetrics`; NaN where the event does not occur, and
-        for a design whose response overflows (e.g. a stiffness of 1e200). The
-        peak deceleration is that of the contact phase, NaN for a design that
-        never separates.
+        The metrics of `crashctl.metrics.SWEPT`, as `crashctl.CrashMetrics`;
+        NaN where the event does not occur, and for a design whose response
+        overflows (e.g. a stiffness of 1e200). The peak deceleration is that
+        of the contact phase, NaN for a design that never separates; an
+        elastic design's restitution is exactly 1.
     fallback : int
         Designs with near-repeated poles, evaluated one by one with the
         state-space kernel instead.
@@ -54,7 +54,7 @@ class SweepResult:
     fallback: int = 0
 
     def as_dict(self):
-        return {k: getattr(self, k) for k in _METRICS}
+        return {k: getattr(self, k) for k in SWEPT}
 
 
 def sweep(model, v0, *, chunk=32768, workers=None, **parameters):
@@ -63,7 +63,8 @@ def sweep(model, v0, *, chunk=32768, workers=None, **parameters):
     Parameters
     ----------
     model : str or model class
-        Any crashctl model (`TwoMass`: the metrics of m2).
+        Any registered crashctl model (a name or class); the metrics are
+        those of its measured mass (`CrashModel.measured`, e.g. m2 of `TwoMass`).
     v0 : float or array_like
         Impact speed(s) [m/s], broadcast with the parameters.
     chunk : int, optional
@@ -98,7 +99,7 @@ def sweep(model, v0, *, chunk=32768, workers=None, **parameters):
     flat = {k: np.broadcast_to(a, shape).ravel() for k, a in params.items()}
     v0f = np.broadcast_to(v0, shape).ravel()
     n = v0f.size
-    results = np.empty((len(_METRICS), n))
+    results = np.empty((len(SWEPT), n))
     fallback = np.zeros(n, bool)
 
     def run(start):
@@ -108,9 +109,9 @@ def sweep(model, v0, *, chunk=32768, workers=None, **parameters):
             num, den = cls.crash_polynomials(**{k: a[sl] for k, a in flat.items()})
         num = np.broadcast_to(num, (den.shape[0], num.shape[-1]))
         R, p, K, fallback[sl] = _expansion(num, den, v0f[sl])
-        out = np.empty((len(_METRICS), den.shape[0]))
+        out = np.empty((len(SWEPT), den.shape[0]))
         _kernels.event_metrics(R, p, K, np.require(v0f[sl], float, "CW"), out)
-        results[:, sl] = out
+        results[:, sl] = _physical(out)
 
     starts = range(0, n, chunk)
     workers = modal._WORKERS if workers is None else int(workers)
@@ -129,9 +130,22 @@ def sweep(model, v0, *, chunk=32768, workers=None, **parameters):
             # a design so extreme that its response overflows: no metrics
             results[:, i] = np.nan
             continue
-        results[:, i] = [getattr(met, k) for k in _METRICS]
-    return SweepResult(**{k: v.reshape(shape) for k, v in zip(_METRICS, results)},
+        results[:, i] = [getattr(met, k) for k in SWEPT]
+    return SweepResult(**{k: v.reshape(shape) for k, v in zip(SWEPT, results)},
                        fallback=int(fallback.sum()))
+
+
+_RESTITUTION = SWEPT.index("restitution")
+
+
+def _physical(rows):
+    """Metric rows (len(SWEPT), N) as a crash response reports them, in place.
+
+    An elastic design's restitution is 1, not 1 + rounding, as a crash
+    response reports it, so that the two agree on every design.
+    """
+    rows[_RESTITUTION] = restitution(rows[_RESTITUTION])
+    return rows
 
 
 def _expansion(num, den, v0):
@@ -154,8 +168,15 @@ def _expansion(num, den, v0):
 def model_metrics(model, v0):
     """Exact crash metrics of one model, events found on its expansion (any time after impact).
 
-    The same search as `sweep`, without its batching: a dict of the seven
-    `SweepResult` metrics (SI units, NaN where an event does not occur).
+    The same search as `sweep`, without its batching: a dict of the
+    `crashctl.metrics.SWEPT` metrics (SI units, NaN where an event does not occur).
+
+    Parameters
+    ----------
+    model : CrashModel
+        Any linear crashctl model.
+    v0 : float
+        Impact speed [m/s].
 
     Examples
     --------
@@ -166,14 +187,10 @@ def model_metrics(model, v0):
     >>> round(m["max_crush"], 4) == round(kelvin.crash(15.0).max_crush, 4)
     True
     """
-    from . import _kernels
-
-    num, den = type(model).crash_polynomials(**model.parameters)
-    v0 = np.array([float(v0)])
-    R, p, K, repeated = _expansion(np.atleast_2d(num), np.atleast_2d(den), v0)
-    if repeated[0]:
-        met = model.crash(float(v0[0])).metrics
-        return {k: float(getattr(met, k)) for k in _METRICS}
-    out = np.empty((len(_METRICS), 1))
-    _kernels.event_metrics(R, p, K, v0, out)
-    return dict(zip(_METRICS, out[:, 0].tolist()))
+    found = exact_metrics(model, float(v0))
+    if found is None:
+        # near-repeated poles: the residue expansion cancels; use the exact kernel
+        met = model.crash(float(v0)).metrics
+        return {k: float(getattr(met, k)) for k in SWEPT}
+    rows = _physical(np.array([[found[k]] for k in SWEPT]))
+    return dict(zip(SWEPT, rows[:, 0].tolist()))

@@ -2,9 +2,9 @@
 
 The test ships with crashctl. The rear-seat crossmember accelerometer (channel
 093) is bias-corrected, CFC 60 filtered and integrated to velocity and crush;
-spring-mass, Kelvin, Maxwell, both hybrids and the two-mass model are fitted
-to the crush history and ranked by RMSE; the figures compare test and models
-like the seed paper's Figs. 8-11.
+every model `crashctl.compare` fits by default (each registered model, and
+the two-phase ones) is fitted to the crush history and ranked by RMSE; the
+figures compare test and models like the seed paper's Figs. 8-11.
 
 Run:  python examples/fit_nhtsa_10146.py [--out DIR] [--show]
 (figures go to DIR, else $CRASHCTL_EXAMPLES_OUT, else a new temporary folder).

@@ -11,8 +11,9 @@ viscoelastic hybrid models in vehicle crash event representation".
   response (Fig. 2);
 - figures like Figs. 8-11 (model side) and Fig. 2.
 
-Every number printed as "crashctl" is computed; the numbers in PAPER are
-quoted from the paper and only used as inputs or for comparison.
+Every number printed as "crashctl" is computed; the numbers in
+``crashctl.paper.PAPER`` are quoted from the paper and only used as inputs or
+for comparison (``crashctl paper`` prints the full comparison).
 
 Run:  python examples/reproduce_paper.py [--out DIR] [--show]
 (figures go to DIR, else $CRASHCTL_EXAMPLES_OUT, else a new temporary folder).
@@ -25,18 +26,6 @@ import tempfile
 from pathlib import Path
 
 import matplotlib
-
-# Values printed in the paper (inputs and the results they are compared with).
-PAPER = {
-    "table2": (-32.75, 684.60, -500.00),        # t [1/s], u [1/s²], v [1/s³]
-    "mass": 873.0,                              # kg
-    "v0_kmh": 35.0,
-    "table3": {"hybrid1": (13328, 584330, 17842), "hybrid2": (13632, 597660, 18665)},  # k1, k2, c
-    "table4_model": (52.0, 104.0),              # C [cm], t_m [ms]
-    "two_mass": dict(m1=450.0, m2=900.0, c1=13300.0, c2=9800.0, k1=1099000.0, k2=693000.0),
-    "two_mass_v0_kmh": 50.0,
-    "two_mass_polynomial": (62, 5074, 49350, 1880511),
-}
 
 
 def output_folder(arg):
@@ -58,9 +47,10 @@ def main(argv=None):
 
     import crashctl as cc
     from crashctl import plotting
+    from crashctl.paper import PAPER    # the values printed in the paper
 
     out = output_folder(args.out)
-    t, u, v = PAPER["table2"]
+    t, u, v = (PAPER["table2"][k] for k in "tuv")
     m = PAPER["mass"]
     v0 = cc.kmh(PAPER["v0_kmh"])
 
@@ -69,8 +59,8 @@ def main(argv=None):
     h2 = h1.equivalent()
     print("Table 3: hybrid parameters from Table 2        crashctl        paper")
     for h in (h1, h2):
-        for name, paper in zip(("k1", "k2", "c"), PAPER["table3"][h.name]):
-            print(f"  {h.name} {name:<3}{'':32}{getattr(h, name):>10.6g}{paper:>13}")
+        for name, paper in PAPER["table3"][h.name].items():
+            print(f"  {h.name} {name:<3}{'':32}{getattr(h, name):>10.6g}{paper:>13g}")
     k12, k22, c2 = h2.k1, h2.k2, h2.c
     print(f"(7)-(9) from hybrid 2: k1 = {k12 * k22 / (k12 + k22):.6g}, k2 = {k22 ** 2 / (k12 + k22):.6g}, "
           f"c = {k22 ** 2 / (k12 + k22) ** 2 * c2:.6g}  (hybrid 1: {h1.k1:.6g}, {h1.k2:.6g}, {h1.c:.6g})")
@@ -82,7 +72,7 @@ def main(argv=None):
     # Table 4, model side
     r1, r2 = h1.crash(v0), h2.crash(v0)
     x_closed, _, _ = h1.closed_form(v0, [r1.time_of_max_crush])
-    C_paper, tm_paper = PAPER["table4_model"]
+    C_paper, tm_paper = PAPER["table4"]["model"]["C"], PAPER["table4"]["model"]["t_m"]
     print(f"Table 4 (model, {PAPER['v0_kmh']:g} km/h): C = {100 * r1.max_crush:.2f} cm (paper {C_paper:g}), "
           f"t_m = {1e3 * r1.time_of_max_crush:.1f} ms (paper {tm_paper:g}); "
           f"closed form (10) at t_m: {100 * x_closed[0]:.2f} cm")
@@ -92,9 +82,11 @@ def main(argv=None):
           f"dE' = (1 - e²) dE = {me.energy_dissipated / 1e3:.2f} kJ")
 
     # Section 2.3: the two-mass example
-    tm = cc.TwoMass(**PAPER["two_mass"])
-    tr = tm.crash(cc.kmh(PAPER["two_mass_v0_kmh"]))
-    coeffs = ", ".join(f"{c:.7g} (paper {p})" for c, p in zip(tm.coefficients, PAPER["two_mass_polynomial"]))
+    example = PAPER["two_mass"]
+    tm = cc.TwoMass(**{k: example[k] for k in cc.TwoMass.parameter_names()})
+    tr = tm.crash(cc.kmh(example["v0_kmh"]))
+    coeffs = ", ".join(f"{c:.7g} (paper {p:.7g})"
+                       for c, p in zip(tm.coefficients, example["polynomial"].values()))
     print(f"two-mass s^4 + t s^3 + u s^2 + v s + w: {coeffs}")
     front = cc.crash_metrics(tr.time, tr.output("x1"), tr.output("v1"), tr.output("a1"), v0=tr.v0)
     print(f"Fig. 2: fore-frame m1 peaks at {front.max_crush:.3f} m ({1e3 * front.time_of_max_crush:.1f} ms), "

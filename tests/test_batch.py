@@ -98,3 +98,16 @@ def test_fit_many_on_a_local_dask_cluster():
     assert [r["status"] for r in res.rows] == ["ok", "ok"]
     assert res.rows[0]["sse"] == pytest.approx(cc.fit("kelvin", datasets.nhtsa_10146()).statistics.sse,
                                                rel=1e-9)
+
+
+def test_rows_name_any_specification_and_hold_the_compared_metrics():
+    truth = cc.TwoPhase(cc.Kelvin(k=4e5, c=2.5e4, m=1500.0), k_u=3e6, x_p=0.4)
+    r = truth.crash(15.0, t=np.arange(0.0, 0.25, 1e-4))
+    kin = cc.Kinematics(r.time, r.crush, r.velocity, r.acceleration, v0=15.0, mass=1500.0)
+    with ThreadPoolExecutor(1) as pool:
+        res = cc.fit_many([kin], model=cc.TwoPhase(cc.Kelvin), executor=pool, progress=False)
+    row = res.rows[0]
+    assert row["status"] == "ok" and row["model"] == "kelvin+unloading"
+    assert row["param_x_p"] == pytest.approx(0.4, rel=1e-4)
+    for key in cc.metrics.COMPARED:
+        assert {f"test_{key}", f"model_{key}", f"error_{key}_percent"} <= set(row)

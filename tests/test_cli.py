@@ -14,7 +14,9 @@ import pytest
 
 import crashctl as cc
 from crashctl import cli, plotting, report
-from crashctl.cli import PAPER, main
+from crashctl.cli import main
+from crashctl.paper import PAPER
+from model_cases import CASES, V0, example
 
 
 def run(*argv):
@@ -128,8 +130,8 @@ def test_report_summary_holds_the_tables(built_report, builtin_comparison):
     best = builtin_comparison.best
     assert f"| 1 | {best.model.name} | {best.statistics.rmse * 1e3:.2f} |" in text
     assert report.DEFAULT_MODELS == ("spring-mass", "kelvin", "maxwell", "hybrid1", "hybrid2",
-                                     "two-mass", "kelvin+unloading", "hybrid1+unloading",
-                                     "hybrid2+unloading")
+                                     "two-mass", "burgers", "kelvin+unloading",
+                                     "hybrid1+unloading", "hybrid2+unloading")
     for r in builtin_comparison:
         assert f"`{r.model!r}`" in text
     assert f"| maximum dynamic crush C | {best.test.max_crush:.4g} | m |" in text
@@ -327,6 +329,63 @@ def test_convert_round_trip():
     assert "Hybrid2(k1=13632.3, k2=597656, c=18665.3, m=873)" in out
 
 
+def test_simulate_burgers_matches_the_model():
+    status, out, err = run("simulate", "burgers", "--k1", "1e6", "--c1", "6e4", "--k2", "5e5",
+                           "--c2", "4e4", "--m", "1500", "--v0", "15", "--json")
+    assert status == 0, err
+    data = json.loads(out)
+    model = cc.Burgers(k1=1e6, c1=6e4, k2=5e5, c2=4e4, m=1500.0)
+    expected = model.crash(15.0).metrics.as_dict()
+    assert data["model"] == "burgers"
+    assert data["parameters"] == model.parameters
+    for key, value in expected.items():
+        assert close(data["metrics"][key], value), key
+    np.testing.assert_allclose(np.array(data["poles"]) @ [1, 1j], model.poles(), rtol=1e-9)
+
+
+def test_simulate_help_lists_every_registered_model():
+    status, out, err = run("simulate", "--help")
+    assert status == 0
+    for name, cls in cc.MODELS.items():
+        assert name in out
+        for parameter in cls.parameter_names():
+            assert f"--{parameter} " in out, (name, parameter)
+        # the help states each model's own flags
+        assert f"{name}: " + " ".join(f"--{p}" for p in cls.parameter_names()) in " ".join(out.split())
+
+
+@pytest.mark.parametrize("name", list(cc.MODELS))
+def test_simulate_takes_every_registered_model(name):
+    argv = ["simulate", name, "--v0", V0, "--json"]
+    for parameter, value in CASES[name].items():
+        argv += [f"--{parameter}", repr(value)]
+    status, out, err = run(*argv)
+    assert status == 0, err
+    expected = example(name).crash(V0)
+    assert close(json.loads(out)["metrics"]["max_crush"], expected.max_crush)
+
+
+@pytest.mark.parametrize("bug", [TypeError, RuntimeError, KeyError])
+def test_a_bug_shows_its_traceback(monkeypatch, bug):
+    def broken(*args, **kwargs):
+        raise bug("a bug inside crashctl")
+
+    monkeypatch.setattr(cli, "_cmd_convert", broken)
+    with pytest.raises(bug, match="a bug inside crashctl"):
+        run("convert", "hybrid1", "--k1", 1, "--k2", 2, "--c", 3, "--m", 4)
+
+
+def test_an_error_of_crashctl_is_one_line(monkeypatch):
+    def refused(*args, **kwargs):
+        raise cc.CrashctlError("the request cannot be met\non this data")
+
+    monkeypatch.setattr(cli, "_cmd_paper", refused)
+    assert_one_line_error(*run("paper"), "the request cannot be met on this data")
+    # with --debug it shows its traceback instead
+    with pytest.raises(cc.CrashctlError):
+        run("--debug", "paper")
+
+
 # ---------------------------------------------------------------------------
 # paper
 
@@ -385,7 +444,7 @@ def test_paper_json_and_figures(tmp_path):
     (["simulate", "hybrid1", "--t", "1", "--u", "2", "--v", "3", "--m", "1", "--v0", "1"],
      "t < 0 is violated"),
     (["simulate", "kelvin", "--t", "-1", "--u", "2", "--v", "-1", "--m", "1", "--v0", "1"],
-     "hybrid models only"),
+     "models that have them only (hybrid1, hybrid2)"),
     (["simulate", "kelvin", "--k", "1e5", "--c", "1e3", "--m", "1000"], "required: --v0"),
     (["simulate", "kelvin", "--k", "1e5", "--c", "1e3", "--m", "1000", "--v0", "10",
       "--plot", "missing-folder/x.png"], "does not exist"),

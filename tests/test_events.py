@@ -56,7 +56,7 @@ def test_a_late_velocity_zero_of_a_near_critical_design_is_found():
     assert met.time_of_max_crush == pytest.approx(float(swept.time_of_max_crush), rel=1e-12)
 
 
-@pytest.mark.parametrize("name", CASES)
+@pytest.mark.parametrize("name", [n for n in CASES if not cc.MODELS[n].measured])
 def test_restitution_and_dissipation_stay_physical(name):
     for scale in (1e-6, 1.0):  # nearly elastic and as tabled
         params = {k: (v * scale if k in cc.MODELS[name].parameters_with_role("damping") else v)

@@ -5,6 +5,10 @@ import pytest
 
 import crashctl as cc
 from crashctl import fitting
+from crashctl.fitting.problem import _Problem
+
+from model_cases import CASES, example
+from model_cases import V0 as CASE_V0
 
 V0 = cc.kmh(56.0)
 T = np.arange(0.0, 0.3, 1e-4)  # 10 kHz, like an NHTSA record
@@ -25,12 +29,17 @@ def synthetic(model, noise=0.0, seed=0):
     return cc.Kinematics(T, x, r.velocity, r.acceleration, v0=V0, mass=model.total_mass)
 
 
-@pytest.mark.parametrize("truth", TRUTHS, ids=lambda m: m.name)
-def test_recovers_known_parameters_without_noise(truth):
-    result = cc.fit(truth.name, synthetic(truth))
+@pytest.mark.parametrize("record", ["default grid", "10 kHz at 56 km/h"])
+@pytest.mark.parametrize("name", CASES)
+def test_recovers_known_parameters_without_noise(name, record):
+    # every registered model's parameters are identifiable from one crush history
+    truth = example(name)
+    data = truth.crash(CASE_V0) if record == "default grid" else synthetic(truth)
+    result = cc.fit(name, data)
+    assert type(result.model) is type(truth)
     fitted = result.model.parameters
-    for name, value in truth.parameters.items():
-        assert fitted[name] == pytest.approx(value, rel=1e-6), name
+    for key, value in truth.parameters.items():
+        assert fitted[key] == pytest.approx(value, rel=1e-6), key
     assert result.statistics.rmse < 1e-8
 
 
@@ -79,22 +88,24 @@ def test_hybrid_fit_gives_both_equivalent_hybrids():
     assert result.constraints["u*t < v < 0"]
 
 
-def test_analytic_jacobian_matches_central_differences():
+@pytest.mark.parametrize("name", CASES)
+def test_analytic_jacobian_matches_central_differences(name):
+    truth = example(name)
     kin = synthetic(TRUTHS[3])
-    for cls in (cc.Kelvin, cc.Maxwell, cc.Hybrid1, cc.Hybrid2, cc.TwoMass):
-        problem = fitting._Problem(cls, kin, V0, 1700.0, {"crush": 1.0, "velocity": 1.0})
-        theta = np.log([[float(v) for k, v in TRUTHS[[c.name for c in TRUTHS].index(cls.name)]
-                         .parameters.items() if k not in ("m", "m1", "m2")]])
-        if problem.fit_split:
-            theta = np.hstack([theta, [[np.log(0.7 / 1.0)]]])
-        _, J = problem.residuals(theta)
-        h = 1e-6
-        for j in range(theta.shape[1]):
-            up, down = theta.copy(), theta.copy()
-            up[0, j] += h
-            down[0, j] -= h
-            fd = (problem.residuals(up, False)[0] - problem.residuals(down, False)[0]) / (2 * h)
-            assert np.abs(J[0, j] - fd[0]).max() <= 1e-6 * np.abs(fd).max(), (cls.name, j)
+    problem = _Problem(type(truth), kin, V0, 1700.0, {"crush": 1.0, "velocity": 1.0})
+    row = [np.log(truth.parameters[n]) for n in problem.names if n != problem.split_name]
+    if problem.fit_split:
+        share = truth.parameters[problem.masses[0]] / truth.total_mass
+        row.append(np.log(share / (1 - share)))
+    theta = np.array([row])
+    _, J = problem.residuals(theta)
+    h = 1e-6
+    for j in range(theta.shape[1]):
+        up, down = theta.copy(), theta.copy()
+        up[0, j] += h
+        down[0, j] -= h
+        fd = (problem.residuals(up, False)[0] - problem.residuals(down, False)[0]) / (2 * h)
+        assert np.abs(J[0, j] - fd[0]).max() <= 1e-6 * np.abs(fd).max(), (name, j)
 
 
 def test_goodness_of_fit_against_hand_computation():
@@ -209,3 +220,100 @@ def test_bad_data():
         cc.fit("kelvin", no_mass)
     with pytest.raises(ValueError, match="mass_split"):
         cc.fit("two-mass", kin, mass_split=1.5)
+
+
+# -- model specifications, the registry and set-up errors ---------------------------------
+
+def test_default_models_come_from_the_registry():
+    compared = [cls for cls in cc.MODELS.values() if cls.in_compare]
+    two_phase = [cls.name for cls in compared if cls.compare_two_phase]
+    assert fitting.DEFAULT_MODELS == (tuple(cls.name for cls in compared)
+                                      + tuple(cc.TwoPhase(cc.get_model(n)).name for n in two_phase))
+    assert "burgers" in fitting.DEFAULT_MODELS
+    assert "kelvin+unloading" in fitting.DEFAULT_MODELS
+
+
+def test_any_model_specification_fits():
+    truth = example("kelvin")
+    data = truth.crash(CASE_V0)
+    by_name = cc.fit("kelvin", data)
+    for spec in (cc.Kelvin, truth, "Kelvin-Voigt"):
+        assert cc.fit(spec, data).parameters == by_name.parameters
+    assert fitting.model_name(cc.Kelvin) == "kelvin"
+    assert fitting.model_name(cc.TwoPhase(cc.Hybrid2)) == "hybrid2+unloading"
+
+
+def test_a_two_phase_template_fits_as_its_name_does():
+    truth = cc.TwoPhase(example("kelvin"), k_u=3e6, x_p=0.4)
+    r = truth.crash(CASE_V0, t=np.arange(0.0, 0.25, 1e-4))
+    kin = cc.Kinematics(r.time, r.crush, r.velocity, r.acceleration, v0=CASE_V0, mass=truth.m)
+    by_name = cc.fit("kelvin+unloading", kin)
+    by_template = cc.fit(cc.TwoPhase(cc.Kelvin), kin)
+    assert isinstance(by_template.model, cc.TwoPhase)
+    assert by_template.name == by_name.name == "kelvin+unloading"
+    assert by_template.parameters == by_name.parameters
+    # a two-phase model given with its parameters names its family
+    assert cc.fit(truth, kin).parameters == by_name.parameters
+    assert by_name.parameters["x_p"] == pytest.approx(0.4, rel=1e-4)
+
+
+def test_results_carry_what_the_model_derives():
+    hybrid = cc.fit("hybrid2", synthetic(TRUTHS[4]))
+    assert set(hybrid.equivalents) == {"hybrid1", "hybrid2"}
+    assert hybrid.hybrid2 is hybrid.equivalents["hybrid2"]
+    kelvin = cc.fit("kelvin", synthetic(TRUTHS[1]))
+    assert kelvin.equivalents == {} and kelvin.hybrid1 is None and kelvin.hybrid2 is None
+    assert kelvin.coefficients is None and kelvin.constraints == {}
+    # units in the report come from the parameters' declarations
+    assert "N·s/m" in kelvin.report()
+    assert set(kelvin.metrics) == set(cc.metrics.COMPARED)
+
+
+def test_comparison_is_indexed_by_any_specification():
+    comparison = cc.compare(synthetic(TRUTHS[3]), models=("kelvin", cc.Hybrid1))
+    assert comparison["Hybrid_1"] is comparison[cc.Hybrid1] is comparison.best
+    with pytest.raises(KeyError, match="no fit of 'maxwell'"):
+        comparison["maxwell"]
+
+
+def test_burgers_fits_nhtsa_10146(nhtsa):
+    burgers = cc.fit("burgers", nhtsa)
+    hybrid = cc.fit("hybrid2", nhtsa)
+    # hybrid 2 is the Burgers model's limit c1 -> infinity: it fits at least as well
+    assert burgers.statistics.sse <= hybrid.statistics.sse * (1 + 1e-6)
+    assert set(burgers.parameters) == {"k1", "c1", "k2", "c2", "m"}
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(window=(0.5, 0.6)), "outside the data"),
+    (dict(window="later"), "unknown window"),
+    (dict(window=(0.0, 0.0002)), "needs at least"),
+    (dict(objective="jerk"), "unknown objective"),
+    (dict(weights={"crush": -1.0}), "weights must be"),
+    (dict(initial={"k1": 1.0}), "initial guess lacks"),
+    (dict(v0=-3.0), "v0 must be"),
+    (dict(mass_split=0.5), "mass_split applies to models with two masses"),
+])
+def test_set_up_problems_are_fit_errors(kwargs, message):
+    with pytest.raises(cc.FitError, match=message):
+        cc.fit("hybrid1", synthetic(TRUTHS[3]), **kwargs)
+
+
+def test_a_two_phase_fit_refuses_the_options_it_chooses_itself():
+    kin = cc.TwoPhase(TRUTHS[1], k_u=2e6).crash(V0)
+    with pytest.raises(cc.FitError, match="weights, mass_split cannot be set"):
+        cc.fit(cc.TwoPhase(cc.Kelvin), kin, weights={"crush": 1.0}, mass_split=0.5)
+    # an explicit window given as an array is an option set, not a default
+    with pytest.raises(cc.FitError, match="window cannot be set"):
+        cc.fit("kelvin+unloading", kin, window=np.array([0.0, 0.1]))
+
+
+def test_library_messages_name_no_command_line_flags():
+    kin = synthetic(TRUTHS[1])
+    no_mass = cc.Kinematics(kin.time, kin.crush, kin.velocity, kin.acceleration)
+    for call in (lambda: cc.fit("kelvin", no_mass), lambda: cc.fit("kelvin", kin, mass_split=0.3),
+                 lambda: cc.fit("two-mass", kin, mass_split=2.0),
+                 lambda: cc.fit("kelvin+unloading", kin, objective="all")):
+        with pytest.raises(cc.FitError) as info:
+            call()
+        assert "--" not in str(info.value)

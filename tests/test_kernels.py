@@ -7,7 +7,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import crashctl as cc
-from crashctl import _kernels, fitting
+from crashctl import _kernels, modal
+from crashctl.fitting.problem import _normal_equations, _Problem, _rational_response
 from crashctl.sweep import model_metrics
 
 from strategies import any_model, hybrids_by_roots, speeds
@@ -124,7 +125,7 @@ def test_stored_residuals_normal_equations():
     rng = np.random.default_rng(3)
     r, J = rng.normal(size=(4, 50)), rng.normal(size=(4, 3, 50))
     r[2, 7] = np.inf
-    A, g, cost = fitting._normal_equations(r, J)
+    A, g, cost = _normal_equations(r, J)
     assert cost[2] == np.inf
     np.testing.assert_allclose(cost[[0, 1, 3]], (r[[0, 1, 3]] ** 2).sum(axis=1), rtol=1e-12)
     for s in (0, 1, 3):
@@ -143,8 +144,8 @@ def test_fit_response_matches_the_state_space_kernel(model, uniform):
         t = np.sort(np.concatenate([[0.0], np.random.default_rng(1).uniform(0, 0.2, 399)]))
     num, den = cls.crash_polynomials(**model.parameters)
     num, den = np.atleast_2d(num).astype(float), np.atleast_2d(den).astype(float)
-    dt = fitting.modal._uniform_step(t) if uniform else None
-    Y, *_, status = fitting._rational_response(num, den, np.zeros((1, 0, num.shape[1])),
+    dt = modal._uniform_step(t) if uniform else None
+    Y, *_, status = _rational_response(num, den, np.zeros((1, 0, num.shape[1])),
                                                np.zeros((1, 0, den.shape[1])), t, [0, 1, 2], dt=dt)
     if status[0] != 0:
         return  # near-repeated poles: the fit itself uses the state-space kernel then
@@ -158,7 +159,7 @@ def test_fit_response_matches_the_state_space_kernel(model, uniform):
 def test_non_finite_coefficients_are_flagged():
     num = np.array([[1.0, np.nan]])
     den = np.array([[1.0, 2.0, 3.0]])
-    *_, status = fitting._rational_response(num, den, np.zeros((1, 0, 2)), np.zeros((1, 0, 3)),
+    *_, status = _rational_response(num, den, np.zeros((1, 0, 2)), np.zeros((1, 0, 3)),
                                             np.linspace(0, 1, 10), [0])
     assert status[0] == 2
 
@@ -198,14 +199,14 @@ def test_fused_normal_equations_match_the_stored_residuals(cls):
     kin = cc.Kelvin(k=5e5, c=2.5e4, m=1400.0).crash(14.0)
     rng = np.random.default_rng(5)
     for weights in ({"crush": 1.0}, {"crush": 1.0, "velocity": 0.5, "acceleration": 0.2}):
-        problem = fitting._Problem(cls, kin, 14.0, 1400.0, weights)
+        problem = _Problem(cls, kin, 14.0, 1400.0, weights)
         theta = np.log(10 ** rng.uniform(3, 6, (4, len(problem.names))))
         theta[3] = 800.0  # exp overflows
         for stride in (1, 7):
             with np.errstate(over="ignore", invalid="ignore"):
                 A, g, cost = problem.normal(theta, stride=stride)
             r, J = problem.residuals(theta[:3], stride=stride)
-            A0, g0, c0 = fitting._normal_equations(r, J)
+            A0, g0, c0 = _normal_equations(r, J)
             np.testing.assert_allclose(cost[:3], c0, rtol=1e-10)
             np.testing.assert_allclose(g[:3], g0, rtol=1e-8, atol=1e-10 * np.abs(g0).max())
             np.testing.assert_allclose(A[:3], A0, rtol=1e-8, atol=1e-10 * np.abs(A0).max())
@@ -216,12 +217,12 @@ def test_fused_normal_equations_match_the_stored_residuals(cls):
 def test_fused_normal_equations_fall_back_for_repeated_poles():
     # a critically damped Kelvin model: a double pole, fitted through the state-space kernel
     kin = cc.Kelvin(k=4e5, c=2e4, m=1000.0).crash(10.0)
-    problem = fitting._Problem(cc.Kelvin, kin, 10.0, 1000.0, {"crush": 1.0})
+    problem = _Problem(cc.Kelvin, kin, 10.0, 1000.0, {"crush": 1.0})
     k = 4e5
     theta = np.log([[k, 2 * np.sqrt(k * 1000.0)]])
     A, g, cost = problem.normal(theta)
     r, J = problem.residuals(theta)
-    A0, g0, c0 = fitting._normal_equations(r, J)
+    A0, g0, c0 = _normal_equations(r, J)
     assert np.isfinite(cost).all()
     np.testing.assert_allclose(cost, c0, rtol=1e-12)
     np.testing.assert_allclose(A, A0, rtol=1e-12)
@@ -241,7 +242,7 @@ def test_cubic_with_one_root_far_larger_than_the_others(truth):
 def test_fit_response_takes_the_expansion_for_stiff_well_separated_poles():
     # poles 1e7 apart in size but far from repeated: not a state-space fallback
     kin = cc.Kelvin(k=5e5, c=2.5e4, m=1000.0).crash(14.0)
-    problem = fitting._Problem(cc.Hybrid1, kin, 14.0, 1000.0, {"crush": 1.0})
+    problem = _Problem(cc.Hybrid1, kin, 14.0, 1000.0, {"crush": 1.0})
     theta = np.log([[1.2e5, 1.5e11, 1.37]])
     cost = problem.cost(theta)
     r, _ = problem.residuals(theta, jacobian=False)
@@ -254,8 +255,8 @@ def test_signal_orders_need_not_be_sorted():
     num, den = np.atleast_2d(num), np.atleast_2d(den)
     t = np.linspace(0, 0.1, 5)
     args = (num, den, np.zeros((1, 0, 1)), np.zeros((1, 0, 3)), t)
-    Y_sorted = fitting._rational_response(*args, [0, 2])[0]
-    Y_reversed = fitting._rational_response(*args, [2, 0])[0]
+    Y_sorted = _rational_response(*args, [0, 2])[0]
+    Y_reversed = _rational_response(*args, [2, 0])[0]
     np.testing.assert_array_equal(Y_reversed[0, ::-1], Y_sorted[0])
 
 

@@ -177,3 +177,12 @@ def test_burgers_keeps_a_permanent_crush():
     model = cc.Burgers(k1=1e6, c1=6e4, k2=5e5, c2=4e4, m=1500.0)
     assert model.poles()[-1] == 0.0
     assert np.all(model.poles()[:-1].real < 0)
+
+
+def test_burgers_says_when_it_is_at_a_limit():
+    locked = cc.Burgers(k1=1e6, c1=1e13, k2=5e5, c2=4e4, m=1500.0)
+    assert any("hybrid 2 limit" in n for n in locked.fit_notes())
+    stiff_kelvin = cc.Burgers(k1=1e6, c1=6e4, k2=5e5, c2=1e12, m=1500.0)
+    assert any("Maxwell limit" in n for n in stiff_kelvin.fit_notes())
+    assert cc.Burgers(k1=1e6, c1=6e4, k2=5e5, c2=4e4, m=1500.0).fit_notes() == []
+    assert locked.hybrid2_limit() == cc.Hybrid2(k1=5e5, k2=1e6, c=4e4, m=1500.0)

@@ -210,3 +210,35 @@ def test_models_that_are_not_linear_systems(test_kin):
         "kinetic", "stored", "dissipated", "½ M v0²"]
     with pytest.raises(TypeError, match="not a linear time-invariant system"):
         plotting.plot_pole_zero(r)
+
+
+def test_a_comparison_shows_two_phase_fits_by_their_loading_law(test_kin):
+    comparison = cc.compare(test_kin, models=("kelvin", "kelvin+unloading"))
+    fig, ax = plotting.plot_pole_zero(comparison)
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert sorted(labels) == ["kelvin", "kelvin+unloading: loading law"]
+    law = comparison["kelvin+unloading"].model.loading
+    points = np.concatenate([ln.get_xdata() + 1j * ln.get_ydata() for ln in ax.get_lines()
+                             if ln.get_linestyle() == "None"])
+    for p in law.poles():
+        assert np.min(np.abs(points - p)) < 1e-9
+    fig, axes = plotting.plot_bode(comparison)
+    lines = {ln.get_label(): ln for ln in axes[0].get_lines()}
+    assert lines["kelvin+unloading: loading law"].get_linestyle() == "-."
+
+
+def test_every_registered_model_has_its_own_colour():
+    from model_cases import CASES, example
+
+    colours = [plotting._model_style(example(name), 0)["color"] for name in CASES]
+    assert len(set(colours)) == len(colours)
+
+
+def test_a_pole_far_off_scale_is_left_out_of_the_view():
+    degenerate = cc.Hybrid1(k1=7e5, k2=1e13, c=1.4e3, m=1719.0)    # k2 at a search bound
+    kelvin = cc.Kelvin(k=1.7e5, c=2.6e4, m=1719.0)
+    fig, ax = plotting.plot_pole_zero(kelvin, degenerate)
+    lo, hi = ax.get_xlim()
+    assert lo > -1e3 and "beyond the view" in ax.get_title()
+    fig, axes = plotting.plot_bode(kelvin, degenerate)
+    assert axes[0].get_xlim()[1] <= 1e4

@@ -1,27 +1,34 @@
 """Vectorised design sweeps against the per-model exact crash metrics."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 import crashctl as cc
-from crashctl.sweep import _METRICS
+from crashctl.metrics import SWEPT
+
+from model_cases import CASES, V0, example
 
 COMPARED = ("max_crush", "time_of_max_crush", "separation_time", "rebound_velocity",
             "restitution", "peak_deceleration")
 
 
 def random_designs(name, n, seed):
+    """Random designs of a registered model, drawn by parameter role.
+
+    Stiffnesses 1e3–1e7 N/m, damping 1e2–1e6 N·s/m, a vehicle of 500–3000
+    kg (of two masses, the first a third of the second).
+    """
     rng = np.random.default_rng(seed)
-    k = lambda: 10 ** rng.uniform(3, 7, n)  # noqa: E731
-    c = lambda: 10 ** rng.uniform(2, 6, n)  # noqa: E731
+    draw = {"stiffness": lambda: 10 ** rng.uniform(3, 7, n),
+            "damping": lambda: 10 ** rng.uniform(2, 6, n)}
     m = rng.uniform(500, 3000, n)
-    if name == "spring-mass":
-        return dict(k=k(), m=m)
-    if name in ("kelvin", "maxwell"):
-        return dict(k=k(), c=c(), m=m)
-    if name in ("hybrid1", "hybrid2"):
-        return dict(k1=k(), k2=k(), c=c(), m=m)
-    return dict(m1=m / 3, m2=m, k1=k(), k2=k(), c1=c(), c2=c())
+    cls = cc.get_model(name)
+    masses = cls.parameters_with_role("mass")
+    shares = {masses[0]: 1.0} if len(masses) == 1 else {masses[0]: 1 / 3, masses[1]: 1.0}
+    return {spec.name: m * shares[spec.name] if spec.role == "mass" else draw[spec.role]()
+            for spec in cls.parameter_specs()}
 
 
 def assert_agrees(name, params, v0, result, rel=1e-6):
@@ -45,11 +52,35 @@ def assert_agrees(name, params, v0, result, rel=1e-6):
     return cases
 
 
-@pytest.mark.parametrize("name", ["spring-mass", "kelvin", "maxwell", "hybrid1", "hybrid2", "two-mass"])
+@pytest.mark.parametrize("name", CASES)
 def test_sweep_agrees_with_crash_metrics(name):
     params = random_designs(name, 60, seed=11)
     result = cc.sweep(name, v0=15.0, **params)
     assert_agrees(name, params, 15.0, result)
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_sweep_of_the_example_model_agrees_with_its_crash_metrics(name):
+    model = example(name)
+    result = cc.sweep(name, v0=V0, **model.parameters)
+    met = model.crash(V0).metrics
+    checked = 0
+    for key in SWEPT:
+        ours, ref = float(getattr(result, key)), getattr(met, key)
+        if key.endswith("peak_deceleration") and np.isnan(met.separation_time):
+            continue  # a sweep reports the peak of the contact phase only
+        if np.isfinite(ref):
+            assert ours == pytest.approx(ref, rel=1e-6), key
+            checked += 1
+        else:
+            assert np.isnan(ours), key
+    assert checked >= 2
+
+
+def test_sweep_result_holds_the_swept_metrics():
+    res = cc.sweep("kelvin", v0=15.0, k=4e5, c=2e4, m=1500.0)
+    assert tuple(res.as_dict()) == SWEPT
+    assert set(SWEPT) < {f.name for f in dataclasses.fields(res)}
 
 
 def test_sweep_reaches_three_real_root_hybrids():
@@ -133,7 +164,7 @@ def test_broadcasting_chunks_and_threads_do_not_change_results():
     one = cc.sweep("kelvin", v0=15.0, k=k, c=c, m=1500.0, chunk=100_000, workers=1)
     many = cc.sweep("kelvin", v0=15.0, k=k, c=c, m=1500.0, chunk=97, workers=2)
     assert one.max_crush.shape == (40, 30)
-    for key in _METRICS:
+    for key in SWEPT:
         np.testing.assert_array_equal(getattr(one, key), getattr(many, key))
 
 
@@ -142,7 +173,7 @@ def test_designs_that_never_stop_or_never_separate_give_nan():
     res = cc.sweep("maxwell", v0=15.0, k=np.array([1e7]), c=np.array([1e2]), m=1000.0)
     met = cc.Maxwell(k=1e7, c=1e2, m=1000.0).crash(15.0).metrics
     assert np.isnan(met.time_of_max_crush)
-    for key in _METRICS:
+    for key in SWEPT:
         assert np.isnan(getattr(res, key)[0]), key
 
 

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .base import CrashModel, parameter, single_mass_system, zeros
+from .hybrid import Hybrid2
 
 __all__ = ["Burgers"]
 
@@ -48,7 +49,7 @@ class Burgers(CrashModel):
     >>> r = car.crash(15.0)
     >>> round(float(r.max_crush), 3), round(1e3 * float(r.time_of_max_crush), 1)
     (0.845, 107.5)
-    >>> float(car.poles()[-1])    # the damper's permanent stroke
+    >>> float(car.poles()[-1].real)    # the damper's permanent stroke
     0.0
     """
 
@@ -80,3 +81,28 @@ class Burgers(CrashModel):
                  ("k2", k2, np.array([0.0, 0.0, 0.0, 1.0]))],
                 [("c1", c1, np.array([0.0, 0.0, k1 / c1, 0.0])),
                  ("c2", c2, np.array([0.0, 0.0, k1 / c2, -k2 / c2]))])
+
+    def fit_notes(self):
+        """Say when the model is close to one of its limits (hybrid 2 or Maxwell)."""
+        notes = []
+        structure = np.sqrt(min(self.k1, self.k2) / self.m)
+        if self.k1 / self.c1 < 1e-2 * structure:
+            # the Maxwell damper relaxes far slower than the structure moves: locked
+            notes.append(f"k1/c1 = {self.k1 / self.c1:.3g} 1/s is slow against the structure "
+                         f"({structure:.3g} 1/s): the Maxwell damper hardly strokes and the "
+                         f"model is the hybrid 2 limit {self.hybrid2_limit()!r}")
+        if self.k2 / self.c2 < 1e-2 * structure:
+            notes.append(f"k2/c2 = {self.k2 / self.c2:.3g} 1/s is slow against the structure "
+                         f"({structure:.3g} 1/s): the Kelvin element hardly deflects and the "
+                         "model is the Maxwell limit (k1, c1)")
+        return notes
+
+    def hybrid2_limit(self):
+        """The hybrid 2 model of a locked Maxwell damper (c1 → ∞): k1 in series with k2 ∥ c2.
+
+        Returns
+        -------
+        Hybrid2
+        """
+        return Hybrid2(k1=self.k2, k2=self.k1, c=self.c2, m=self.m)
+

@@ -12,7 +12,10 @@ evaluation (the state-space solution) instead, with the same safeguards.
 
 import numpy as np
 
-__all__ = ["expansion_zero", "zero_of"]
+__all__ = ["expansion_zero", "zero_of", "exact_metrics", "restitution"]
+
+#: a restitution this close above 1 is an elastic crash computed in rounding
+_ELASTIC_ROUNDING = 1e-9
 
 
 def expansion_zero(residues, poles, order, lo, hi):
@@ -140,3 +143,30 @@ def exact_metrics(model, v0):
     out = np.empty((len(SWEPT), 1))
     _kernels.event_metrics(R, p, K, speed, out)
     return dict(zip(SWEPT, out[:, 0].tolist()))
+
+
+def restitution(e):
+    """Restitution values with the rounding of an elastic crash removed.
+
+    A single-mass structure returns at most the energy it took, so e <= 1;
+    an exactly elastic one computes as 1 + a few ulps, which is reported as
+    1. Larger values are kept: the measured mass of a multi-mass model can
+    leave faster than it came (the front hands it energy).
+
+    Parameters
+    ----------
+    e : float or ndarray
+        |v′| / v0.
+
+    Returns
+    -------
+    float or ndarray
+
+    Examples
+    --------
+    >>> float(restitution(1.0000000000000004)), float(restitution(1.11))
+    (1.0, 1.11)
+    """
+    e = np.asarray(e, dtype=float)
+    out = np.where((e > 1.0) & (e <= 1.0 + _ELASTIC_ROUNDING), 1.0, e)
+    return float(out) if out.ndim == 0 else out

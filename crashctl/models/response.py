@@ -88,8 +88,8 @@ class CrashResponse(Kinematics):
         peak deceleration is the exact jerk zero at the largest sampled
         deceleration. Where the poles nearly repeat, each event is refined
         from its sampled bracket on the state-space solution instead.
-        Restitution stays within [0, 1] and dissipation non-negative: a
-        passive model creates no energy, so larger values are rounding.
+        An elastic crash's restitution is 1, not 1 + rounding
+        (`crashctl.models.events.restitution`), and the energy it dissipates 0.
         """
         m = Kinematics.metrics.func(self)
         exact = events.exact_metrics(self.model, self.v0) if self._crush_residues is not None \
@@ -98,11 +98,11 @@ class CrashResponse(Kinematics):
         t_s = changes.get("separation_time", m.separation_time)
         if np.isfinite(t_s):
             v_r = changes.get("rebound_velocity", m.rebound_velocity)
-            e = min(abs(v_r) / self.v0, 1.0)
+            e = events.restitution(abs(v_r) / self.v0)
             changes.update(restitution=e, delta_v=self.v0 + abs(v_r),
                            mean_deceleration=(self.v0 + abs(v_r)) / t_s)
             if self.mass is not None:
-                changes["energy_dissipated"] = max((1 - e * e) * m.energy_absorbed, 0.0)
+                changes["energy_dissipated"] = (1 - e * e) * m.energy_absorbed
         return dataclasses.replace(m, **changes)
 
     def _record_events(self, m, exact):

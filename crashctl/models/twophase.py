@@ -14,6 +14,13 @@ at the switch, k_u (C − x_p) = F_m with F_m the loading law's force at
 maximum crush. Limits: x_p = C is purely plastic (no rebound, e = 0);
 x_p = 0 with continuity unloads along the secant F_m / C, for a spring-mass
 loading law its own stiffness (e = 1).
+
+What unloads is the loading law's to say (`CrashModel.unloads`): a
+single-mass structure unloads as a whole, the two-mass model's front
+element unloads while its coupling stays linear. Everything that differs
+between the two — the switch, the trajectory, metrics, energies, the
+nonlinear system, and what a two-phase fit needs — is one strategy object
+per loading law (`unloading_of`), chosen through `_UNLOADS`.
 """
 
 import dataclasses
@@ -66,9 +73,12 @@ class TwoPhase:
 
     Parameters
     ----------
-    loading : CrashModel
-        Any crashctl model. For `TwoMass` the loading ends when the passenger
-        compartment m2 stops; then the front element k1 ∥ c1 unloads,
+    loading : CrashModel or model class
+        Any crashctl model; a model class makes a template, the family a fit
+        identifies (``cc.fit(cc.TwoPhase(cc.Kelvin), test)``). What unloads
+        is the loading law's (`CrashModel.unloads`): a single-mass structure
+        unloads as a whole; for `TwoMass` the loading ends when the passenger
+        compartment m2 stops, then the front element k1 ∥ c1 unloads,
         F1 = k_u (x1 − x_p), with x_p the front's permanent crush, while the
         coupling k2 ∥ c2 stays linear; separation when F1 reaches zero.
     k_u : float, optional
@@ -85,6 +95,8 @@ class TwoPhase:
     >>> r = car.crash(15.0)
     >>> bool(r.restitution < cc.Kelvin(k=4e5, c=2.5e4, m=1500.0).crash(15.0).restitution)
     True
+    >>> cc.TwoPhase(cc.Kelvin).name
+    'kelvin+unloading'
     """
 
     loading: CrashModel
@@ -101,10 +113,8 @@ class TwoPhase:
         if not isinstance(self.loading, CrashModel):
             raise TypeError(f"loading must be a crashctl model or model class, "
                             f"got {type(self.loading).__name__}")
+        self._unloading.validate(self)
         if self.plastic:
-            if self.loading.unloads == "front":
-                raise ModelError("purely plastic unloading is defined for single-mass loading "
-                                 "laws; give a two-mass loading law k_u or x_p")
             return
         if self.k_u is None and self.x_p is None:
             raise ModelError("give k_u (N/m) or x_p (m), or both; the one left out follows "
@@ -118,12 +128,24 @@ class TwoPhase:
 
     @classmethod
     def purely_plastic(cls, loading):
-        """No unloading: the car stays at its maximum crush (e = 0)."""
+        """No unloading: the car stays at its maximum crush (e = 0).
+
+        Parameters
+        ----------
+        loading : CrashModel
+            A loading law whose structure unloads as a whole (single-mass).
+        """
         return cls(loading, plastic=True)
 
     @classmethod
     def purely_elastic(cls, loading):
-        """Unloading to zero crush with force continuity (x_p = 0, k_u = F_m / C)."""
+        """Unloading to zero crush with force continuity (x_p = 0, k_u = F_m / C).
+
+        Parameters
+        ----------
+        loading : CrashModel
+            The loading law.
+        """
         return cls(loading, x_p=0.0)
 
     @property
@@ -135,12 +157,22 @@ class TwoPhase:
     def name(self):
         return f"{self.loading.name}{TWO_PHASE_SUFFIX}"
 
+    @cached_property
+    def _unloading(self):
+        """How the loading law unloads: the strategy every phase-dependent step delegates to."""
+        return unloading_of(self.loading)
+
     def replace(self, **changes):
         """A new, validated two-phase model with some parameters changed.
 
         ``k_u``, ``x_p`` change the unloading law; any other name changes the
         loading law (``replace(m=...)`` puts the structure into a heavier or
         lighter car and keeps the unloading law).
+
+        Parameters
+        ----------
+        **changes : float
+            New values by name (SI units).
 
         Examples
         --------
@@ -149,6 +181,8 @@ class TwoPhase:
         >>> car.replace(m=1800.0).loading.m
         1800.0
         """
+        if self.is_template and changes:
+            raise ModelError(f"{self!r} is a model family to fit; it has no parameters to change")
         own = {k: changes.pop(k) for k in ("k_u", "x_p") if k in changes}
         loading = self.loading.replace(**changes) if changes else self.loading
         return dataclasses.replace(self, loading=loading, **own)
@@ -161,10 +195,6 @@ class TwoPhase:
     @property
     def total_mass(self):
         return self.loading.total_mass
-
-    @property
-    def _two_mass(self):
-        return self.loading.unloads == "front"
 
     def parameter_specs(self):
         """The loading law's declared parameters, then the unloading law's ``k_u``, ``x_p``."""
@@ -190,42 +220,57 @@ class TwoPhase:
     def switch(self, v0):
         """State at maximum crush and the unloading law at impact speed `v0` [m/s].
 
+        Parameters
+        ----------
+        v0 : float
+            Impact speed [m/s].
+
         Returns
         -------
         dict
             ``t_m`` [s], ``C`` [m], ``F_m`` [N] (loading force at t_m), ``k_u``
-            [N/m], ``x_p`` [m], ``omega_u`` [rad/s], ``t_sep`` [s],
-            ``v_rebound`` [m/s].
+            [N/m], ``x_p`` [m], ``t_sep`` [s], ``v_rebound`` [m/s], and what
+            the unloading needs besides (``omega_u`` [rad/s] for a structure
+            unloading as a whole, the states for an unloading front).
         """
-        v0 = positive_scalar("v0", v0)
-        if self._two_mass:
-            return _TwoMassPhases(self).switch(v0)
-        met = self.loading.crash(v0).metrics
-        t_m, C = met.time_of_max_crush, met.max_crush
-        if not np.isfinite(t_m):
-            raise ModelError(f"{self.loading!r} never stops at v0 = {v0:g} m/s: there is no "
-                             "maximum crush to unload from")
-        resp = self.loading.crash(v0, t=np.array([0.0, t_m]))
-        F_m = -self.m * float(resp._exact(t_m, 2)[0])
+        return self._unloading.switch(self, positive_scalar("v0", v0))
+
+    def _law_at(self, v0):
+        """The unloading law (k_u, x_p) at impact speed `v0`, or None if purely plastic."""
         if self.plastic:
-            return dict(t_m=t_m, C=C, F_m=F_m, k_u=np.inf, x_p=C, omega_u=np.inf, t_sep=t_m,
-                        v_rebound=0.0)
-        stored = float(resp.stored_energy[-1])
-        k_u, x_p = _resolve_law(self.k_u, self.x_p, C, F_m, stored,
-                                f"the maximum crush C of the loading law at v0 = {v0:g} m/s")
-        w = np.sqrt(k_u / self.m)
-        return dict(t_m=t_m, C=C, F_m=F_m, k_u=k_u, x_p=x_p, omega_u=w,
-                    t_sep=t_m + np.pi / (2 * w), v_rebound=-(C - x_p) * w)
+            return None
+        if self.k_u is not None and self.x_p is not None:
+            return self.k_u, self.x_p
+        if v0 is None:
+            raise ModelError("this unloading law follows from force continuity at the impact "
+                             "speed: give v0 to nlsys")
+        sw = self.switch(v0)
+        return sw["k_u"], sw["x_p"]
 
     # -- responses ---------------------------------------------------------------------------
     def default_time(self, v0, n=2001):
-        """Impact through separation and on to 1.25 × the separation time."""
+        """Impact through separation and on to 1.25 × the separation time.
+
+        Parameters
+        ----------
+        v0 : float
+            Impact speed [m/s].
+        n : int, optional
+            Number of samples.
+        """
         s = self.switch(v0)
         end = 1.25 * s["t_sep"] if s["t_sep"] > s["t_m"] else 1.25 * s["t_m"]
         return np.linspace(0.0, end, n)
 
     def crash(self, v0, t=None):
         """Exact piecewise crash response at impact speed `v0` [m/s].
+
+        Parameters
+        ----------
+        v0 : float
+            Impact speed [m/s].
+        t : array_like, optional
+            Times [s], increasing, ``t >= 0``. Default: `default_time`.
 
         Returns
         -------
@@ -240,35 +285,27 @@ class TwoPhase:
         return TwoPhaseResponse(self, v0, t)
 
     def evaluate(self, v0, t, switch=None):
-        """Crush [m], velocity [m/s], acceleration [m/s²] at times t (exact, piecewise)."""
+        """Crush [m], velocity [m/s], acceleration [m/s²] at times t (exact, piecewise).
+
+        Parameters
+        ----------
+        v0 : float
+            Impact speed [m/s].
+        t : array_like
+            Times [s], ``t >= 0``.
+        switch : dict, optional
+            The `switch` at `v0`, when already at hand.
+
+        Examples
+        --------
+        >>> import crashctl as cc
+        >>> car = cc.TwoPhase(cc.Kelvin(k=4e5, c=2.5e4, m=1500.0), x_p=0.3)
+        >>> x, v, a = car.evaluate(15.0, [car.switch(15.0)["t_sep"]])
+        >>> round(float(x[0]), 6)
+        0.3
+        """
         s = self.switch(v0) if switch is None else switch
-        t = np.asarray(t, dtype=float)
-        if self._two_mass:
-            Z, acc = _TwoMassPhases(self).evaluate(v0, t, s)
-            return Z[2], Z[3], acc[1]
-        x, v, a = (np.empty_like(t) for _ in range(3))
-        load = t <= s["t_m"]
-        if load.any():
-            resp = self.loading.crash(v0, t=np.concatenate([[0.0], t[load]]) if t[load][0] > 0
-                                      else t[load])
-            off = 1 if t[load][0] > 0 else 0
-            x[load], v[load], a[load] = (row[off:] for row in (resp.crush, resp.velocity,
-                                                               resp.acceleration))
-        if self.plastic:
-            rest = ~load
-            x[rest], v[rest], a[rest] = s["C"], 0.0, 0.0
-            return x, v, a
-        unl = (t > s["t_m"]) & (t <= s["t_sep"])
-        tau = t[unl] - s["t_m"]
-        amp, w = s["C"] - s["x_p"], s["omega_u"]
-        x[unl] = s["x_p"] + amp * np.cos(w * tau)
-        v[unl] = -amp * w * np.sin(w * tau)
-        a[unl] = -amp * w * w * np.cos(w * tau)
-        free = t > s["t_sep"]
-        x[free] = s["x_p"] + s["v_rebound"] * (t[free] - s["t_sep"])
-        v[free] = s["v_rebound"]
-        a[free] = 0.0
-        return x, v, a
+        return self._unloading.trajectory(self, v0, np.asarray(t, dtype=float), s)[:3]
 
     # -- as a python-control system -----------------------------------------------------------
     def nlsys(self, v0=None):
@@ -285,6 +322,11 @@ class TwoPhase:
         when `k_u` or `x_p` follow from force continuity). For a two-mass
         loading law the input force acts on m2 and the outputs are m2's.
 
+        Parameters
+        ----------
+        v0 : float, optional
+            Impact speed [m/s] at which force continuity sets the unloading law.
+
         Examples
         --------
         >>> import numpy as np, control as ct, crashctl as cc
@@ -293,24 +335,245 @@ class TwoPhase:
         >>> sys.ninputs, sys.noutputs, sys.nstates
         (1, 3, 3)
         """
-        if self._two_mass:
-            return self._two_mass_nlsys(v0)
-        A, B, _, C, _ = self.loading._system
+        return self._unloading.nlsys(self, v0)
+
+    def initial_state(self, v0):
+        """The `nlsys` state at impact: velocity v0, nothing deflected.
+
+        Parameters
+        ----------
+        v0 : float
+            Impact speed [m/s].
+        """
+        return np.concatenate([v0 * self.loading._system[2], [0.0]])
+
+
+class TwoPhaseResponse(Kinematics):
+    """Exact piecewise response of a `TwoPhase` model, with its metrics and energies."""
+
+    def __init__(self, model, v0, t):
+        s = model.switch(v0)
+        x, v, a, extra, self._Z = model._unloading.trajectory(model, v0, np.asarray(t, float), s)
+        super().__init__(t, x, v, a, v0=v0, mass=model.m, extra=extra,
+                         title=f"Crash response of {model!r}", sysname=model.name)
+        self.model = model
+        self.switch = s
+
+    @cached_property
+    def metrics(self):
+        """Exact metrics: t_m and C from the loading law, separation and rebound in closed form."""
+        return self.model._unloading.metrics(self, Kinematics.metrics.func(self))
+
+    @property
+    def initial_energy(self):
+        return 0.5 * self.model.m * self.v0 ** 2
+
+    @cached_property
+    def _energies(self):
+        return self.model._unloading.energies(self)
+
+    @cached_property
+    def plastic_work(self):
+        """Energy dissipated at the switch [J]: loading-spring energy not returned on unloading."""
+        return self.model._unloading.plastic_work(self)
+
+    @property
+    def kinetic_energy(self):
+        return self.model._unloading.kinetic_energy(self)
+
+    @property
+    def stored_energy(self):
+        """Energy in the loading springs, then in the unloading spring until separation [J]."""
+        return self._energies[0]
+
+    @property
+    def dissipated_energy(self):
+        """Energy dissipated in the dampers, plus the plastic work at the switch [J]."""
+        return self._energies[1]
+
+    @property
+    def returned_energy(self):
+        """Energy given back by the unloading spring, ½ k_u (C − x_p)² = ½ m v′² [J].
+
+        For a two-mass loading law ½ k_u (x1 − x_p)² at the switch, part of
+        which stays in the masses' relative motion after separation.
+        """
+        return self.model._unloading.returned_energy(self)
+
+
+# ---------------------------------------------------------------------------
+# what unloads: the strategies a two-phase model and its fit delegate to
+
+class _Unloading:
+    """How a loading law unloads (the protocol of the strategies below).
+
+    `TwoPhase` and its response ask it for everything that differs between
+    what unloads — the switch, the piecewise trajectory, metrics, energies,
+    the nonlinear system — and `crashctl.fitting.fit_two_phase` for the
+    state at maximum crush (`loaded`) and the response to a trial unloading
+    law (`unloading`).
+    """
+
+    #: permanent sets x_p, as fractions of the unloading element's deflection
+    #: at maximum crush, a two-phase fit starts its search from
+    set_starts = ()
+
+    def __init__(self, law):
+        self.law = law
+
+    def validate(self, model):
+        """Raise if the unloading law `model` asks for is not defined for this loading law."""
+
+    def loaded(self, v0):
+        """The state at maximum crush at impact speed `v0`.
+
+        A dict with ``t_m`` [s], ``C`` [m] (the measured crush), the unloading
+        element's ``deflection`` [m] and force ``F_m`` [N] there, and the
+        energy ``stored`` [J] its loading springs hold.
+        """
+        raise NotImplementedError
+
+    def unloading(self, loaded, tau, k_u, x_p):
+        """Measured crush and velocity at times `tau` after maximum crush (held before it).
+
+        Raises `ModelError` for a law under which contact never ends.
+        """
+        raise NotImplementedError
+
+
+class _WholeStructure(_Unloading):
+    """A single-mass loading law: the structure unloads as a whole.
+
+    From x = C, v = 0 the car follows m x'' = −k_u (x − x_p) until x = x_p,
+    then moves freely at v′ = −(C − x_p) √(k_u/m): all in closed form.
+    """
+
+    set_starts = (0.5, 0.8, 0.95)
+
+    def loaded(self, v0):
+        law = self.law
+        met = law.crash(v0).metrics
+        t_m, C = met.time_of_max_crush, met.max_crush
+        if not np.isfinite(t_m):
+            raise ModelError(f"{law!r} never stops at v0 = {v0:g} m/s: there is no "
+                             "maximum crush to unload from")
+        resp = law.crash(v0, t=np.array([0.0, t_m]))
+        F_m = -law.total_mass * float(resp._exact(t_m, 2)[0])
+        return dict(t_m=t_m, C=C, deflection=C, F_m=F_m, stored=float(resp.stored_energy[-1]))
+
+    def switch(self, model, v0):
+        s = self.loaded(v0)
+        t_m, C, F_m = s["t_m"], s["C"], s["F_m"]
+        if model.plastic:
+            return dict(t_m=t_m, C=C, F_m=F_m, k_u=np.inf, x_p=C, omega_u=np.inf, t_sep=t_m,
+                        v_rebound=0.0)
+        k_u, x_p = _resolve_law(model.k_u, model.x_p, C, F_m, s["stored"],
+                                f"the maximum crush C of the loading law at v0 = {v0:g} m/s")
+        w = np.sqrt(k_u / model.m)
+        return dict(t_m=t_m, C=C, F_m=F_m, k_u=k_u, x_p=x_p, omega_u=w,
+                    t_sep=t_m + np.pi / (2 * w), v_rebound=-(C - x_p) * w)
+
+    def unloading(self, loaded, tau, k_u, x_p):
+        # the closed form of `trajectory`, from the loading law's own t_m
+        C = loaded["C"]
+        w = np.sqrt(k_u / self.law.total_mass)
+        amp = C - x_p
+        phase = np.clip(w * tau, 0.0, np.pi / 2)
+        beyond = np.maximum(w * tau - np.pi / 2, 0.0) / w
+        x = np.where(tau <= 0, C, x_p + amp * np.cos(phase) - amp * w * beyond)
+        v = np.where(tau <= 0, 0.0, -amp * w * np.sin(phase))
+        return x, v
+
+    def trajectory(self, model, v0, t, s):
+        """Crush, velocity, acceleration, extra outputs (None) and states (None) at times t."""
+        x, v, a = (np.empty_like(t) for _ in range(3))
+        load = t <= s["t_m"]
+        if load.any():
+            resp = self.law.crash(v0, t=np.concatenate([[0.0], t[load]]) if t[load][0] > 0
+                                  else t[load])
+            off = 1 if t[load][0] > 0 else 0
+            x[load], v[load], a[load] = (row[off:] for row in (resp.crush, resp.velocity,
+                                                               resp.acceleration))
+        if model.plastic:
+            rest = ~load
+            x[rest], v[rest], a[rest] = s["C"], 0.0, 0.0
+            return x, v, a, None, None
+        unl = (t > s["t_m"]) & (t <= s["t_sep"])
+        tau = t[unl] - s["t_m"]
+        amp, w = s["C"] - s["x_p"], s["omega_u"]
+        x[unl] = s["x_p"] + amp * np.cos(w * tau)
+        v[unl] = -amp * w * np.sin(w * tau)
+        a[unl] = -amp * w * w * np.cos(w * tau)
+        free = t > s["t_sep"]
+        x[free] = s["x_p"] + s["v_rebound"] * (t[free] - s["t_sep"])
+        v[free] = s["v_rebound"]
+        a[free] = 0.0
+        return x, v, a, None, None
+
+    def metrics(self, response, m):
+        s = response.switch
+        model = response.model
+        load = self.law.crash(response.v0).metrics
+        e = abs(s["v_rebound"]) / response.v0
+        peak_unl = s["k_u"] * (s["C"] - s["x_p"]) / model.m if not model.plastic else 0.0
+        peak, t_peak = load.peak_deceleration, load.time_of_peak_deceleration
+        if not np.isfinite(peak) or peak_unl > peak:
+            peak, t_peak = peak_unl, s["t_m"]
+        dv = response.v0 + abs(s["v_rebound"])
+        return dataclasses.replace(
+            m, max_crush=s["C"], time_of_max_crush=s["t_m"], separation_time=s["t_sep"],
+            rebound_velocity=s["v_rebound"], restitution=e, delta_v=dv,
+            peak_deceleration=peak, time_of_peak_deceleration=t_peak,
+            mean_deceleration=dv / s["t_sep"] if s["t_sep"] > 0 else np.nan,
+            energy_dissipated=(1 - e * e) * m.energy_absorbed)
+
+    def energies(self, response):
+        s = response.switch
+        t = response.time
+        load = t <= s["t_m"]
+        stored = np.zeros_like(t)
+        dissipated = np.zeros_like(t)
+        if load.any():
+            tl = t[load] if t[load][0] == 0 else np.concatenate([[0.0], t[load]])
+            off = 0 if t[load][0] == 0 else 1
+            r = self.law.crash(response.v0, t=tl)
+            stored[load] = r.stored_energy[off:]
+            dissipated[load] = r.dissipated_energy[off:]
+        rest = ~load
+        if rest.any():
+            r_m = self.law.crash(response.v0, t=np.array([0.0, s["t_m"]]))
+            d_m = float(r_m.dissipated_energy[-1])
+            if response.model.plastic:
+                stored[rest] = 0.0
+            else:
+                x = response.crush[rest]
+                stored[rest] = np.where(t[rest] <= s["t_sep"],
+                                        0.5 * s["k_u"] * (x - s["x_p"]) ** 2, 0.0)
+            # dampers up to t_m, plus the plastic work of the switch (the loading
+            # springs' energy that the unloading spring does not take over)
+            dissipated[rest] = d_m + response.plastic_work
+        return stored, dissipated
+
+    def plastic_work(self, response):
+        s = response.switch
+        r_m = self.law.crash(response.v0, t=np.array([0.0, s["t_m"]]))
+        return float(r_m.stored_energy[-1]) - self.returned_energy(response)
+
+    def kinetic_energy(self, response):
+        return 0.5 * response.model.m * response.velocity ** 2
+
+    def returned_energy(self, response):
+        s = response.switch
+        return 0.0 if response.model.plastic else 0.5 * s["k_u"] * (s["C"] - s["x_p"]) ** 2
+
+    def nlsys(self, model, v0):
+        A, B, _, C, _ = self.law._system
         n = A.shape[0]
-        m = self.m
+        m = model.m
         crush_row = C[0]
         # unloading moves the crush through one state and freezes the others
         crush_index = int(np.argmax(np.abs(crush_row)))
-        law = None
-        if not self.plastic:
-            if self.k_u is not None and self.x_p is not None:
-                law = (self.k_u, self.x_p)
-            elif v0 is None:
-                raise ModelError("this unloading law follows from force continuity at the impact "
-                                 "speed: give v0 to nlsys")
-            else:
-                sw = self.switch(v0)
-                law = (sw["k_u"], sw["x_p"])
+        law = model._law_at(v0)
 
         def loading(z, cmax):
             x = float(crush_row @ z)
@@ -343,181 +606,11 @@ class TwoPhase:
             return np.array([float(crush_row @ z), z[1], acc])
 
         return ct.nlsys(update, output, inputs=["F"], outputs=["crush", "velocity", "acceleration"],
-                        states=[*self.loading.state_names, "C"], name=self.name)
-
-    def _two_mass_nlsys(self, v0):
-        tm = self.loading
-        A, B, _, _, _ = tm._system
-        if self.k_u is not None and self.x_p is not None:
-            k_u, x_p = self.k_u, self.x_p
-        elif v0 is None:
-            raise ModelError("this unloading law follows from force continuity at the impact "
-                             "speed: give v0 to nlsys")
-        else:
-            sw = self.switch(v0)
-            k_u, x_p = sw["k_u"], sw["x_p"]
-        A_u = _TwoMassPhases(self).unloading_matrix(0.0)  # the coupling alone
-
-        def loading(z, cmax):
-            return z[3] > 0 and z[2] >= cmax - 1e-12 * max(abs(cmax), 1e-9)
-
-        def derivative(z, cmax, F):
-            if loading(z, cmax):
-                return A @ z + B[:, 1] * F
-            dz = A_u @ z + B[:, 1] * F
-            dz[1] -= max(k_u * (z[0] - x_p), 0.0) / tm.m1  # the unloading front, in contact
-            return dz
-
-        def update(t, state, u, params):
-            z, cmax = state[:4], state[4]
-            dz = derivative(z, cmax, float(np.atleast_1d(u)[0]))
-            return np.concatenate([dz, [max(dz[2], 0.0) if loading(z, cmax) else 0.0]])
-
-        def output(t, state, u, params):
-            z, cmax = state[:4], state[4]
-            dz = derivative(z, cmax, float(np.atleast_1d(u)[0]))
-            return np.array([z[2], z[3], dz[3]])
-
-        return ct.nlsys(update, output, inputs=["F"], outputs=["crush", "velocity", "acceleration"],
-                        states=[*tm.state_names, "C"], name=self.name)
-
-    def initial_state(self, v0):
-        """The `nlsys` state at impact: velocity v0, nothing deflected."""
-        return np.concatenate([v0 * self.loading._system[2], [0.0]])
+                        states=[*self.law.state_names, "C"], name=model.name)
 
 
-class TwoPhaseResponse(Kinematics):
-    """Exact piecewise response of a `TwoPhase` model, with its metrics and energies."""
-
-    def __init__(self, model, v0, t):
-        s = model.switch(v0)
-        extra = None
-        self._Z = None
-        if model._two_mass:
-            Z, acc = _TwoMassPhases(model).evaluate(v0, np.asarray(t, float), s)
-            x, v, a = Z[2], Z[3], acc[1]
-            extra = {"x1": Z[0], "v1": Z[1], "a1": acc[0], "relative_crush": Z[2] - Z[0]}
-            self._Z = Z
-        else:
-            x, v, a = model.evaluate(v0, t, switch=s)
-        super().__init__(t, x, v, a, v0=v0, mass=model.m, extra=extra,
-                         title=f"Crash response of {model!r}", sysname=model.name)
-        self.model = model
-        self.switch = s
-
-    @cached_property
-    def metrics(self):
-        """Exact metrics: t_m and C from the loading law, separation and rebound in closed form."""
-        import dataclasses
-
-        m = Kinematics.metrics.func(self)
-        s = self.switch
-        if self.model._two_mass:
-            from ..metrics import _peak
-
-            e = abs(s["v_rebound"]) / self.v0
-            contact = self.time <= s["t_sep"]
-            peak, t_peak = _peak(self.time[contact], self.acceleration[contact])
-            dv = self.v0 + abs(s["v_rebound"])
-            return dataclasses.replace(
-                m, max_crush=s["C"], time_of_max_crush=s["t_m"], separation_time=s["t_sep"],
-                rebound_velocity=s["v_rebound"], restitution=e, delta_v=dv,
-                peak_deceleration=peak, time_of_peak_deceleration=t_peak,
-                mean_deceleration=dv / s["t_sep"], energy_dissipated=(1 - e * e) * m.energy_absorbed)
-        load = self.model.loading.crash(self.v0).metrics
-        e = abs(s["v_rebound"]) / self.v0
-        peak_unl = s["k_u"] * (s["C"] - s["x_p"]) / self.model.m if not self.model.plastic else 0.0
-        peak, t_peak = load.peak_deceleration, load.time_of_peak_deceleration
-        if not np.isfinite(peak) or peak_unl > peak:
-            peak, t_peak = peak_unl, s["t_m"]
-        dv = self.v0 + abs(s["v_rebound"])
-        return dataclasses.replace(
-            m, max_crush=s["C"], time_of_max_crush=s["t_m"], separation_time=s["t_sep"],
-            rebound_velocity=s["v_rebound"], restitution=e, delta_v=dv,
-            peak_deceleration=peak, time_of_peak_deceleration=t_peak,
-            mean_deceleration=dv / s["t_sep"] if s["t_sep"] > 0 else np.nan,
-            energy_dissipated=(1 - e * e) * m.energy_absorbed)
-
-    @property
-    def initial_energy(self):
-        return 0.5 * self.model.m * self.v0 ** 2
-
-    @cached_property
-    def _energies(self):
-        s = self.switch
-        t = self.time
-        if self.model._two_mass:
-            stored, dissipated, _ = _TwoMassPhases(self.model).energies(self.v0, t, s, self._Z)
-            return stored, dissipated
-        load = t <= s["t_m"]
-        stored = np.zeros_like(t)
-        dissipated = np.zeros_like(t)
-        if load.any():
-            tl = t[load] if t[load][0] == 0 else np.concatenate([[0.0], t[load]])
-            off = 0 if t[load][0] == 0 else 1
-            r = self.model.loading.crash(self.v0, t=tl)
-            stored[load] = r.stored_energy[off:]
-            dissipated[load] = r.dissipated_energy[off:]
-        rest = ~load
-        if rest.any():
-            r_m = self.model.loading.crash(self.v0, t=np.array([0.0, s["t_m"]]))
-            d_m = float(r_m.dissipated_energy[-1])
-            if self.model.plastic:
-                stored[rest] = 0.0
-            else:
-                x = self.crush[rest]
-                stored[rest] = np.where(self.time[rest] <= s["t_sep"],
-                                        0.5 * s["k_u"] * (x - s["x_p"]) ** 2, 0.0)
-            # dampers up to t_m, plus the plastic work of the switch (the loading
-            # springs' energy that the unloading spring does not take over)
-            dissipated[rest] = d_m + self.plastic_work
-        return stored, dissipated
-
-    @cached_property
-    def plastic_work(self):
-        """Energy dissipated at the switch [J]: loading-spring energy not returned on unloading."""
-        s = self.switch
-        if self.model._two_mass:
-            return float(s["stored_front"] - 0.5 * s["k_u"] * (s["x1m"] - s["x_p"]) ** 2)
-        r_m = self.model.loading.crash(self.v0, t=np.array([0.0, s["t_m"]]))
-        returned = 0.0 if self.model.plastic else 0.5 * s["k_u"] * (s["C"] - s["x_p"]) ** 2
-        return float(r_m.stored_energy[-1]) - returned
-
-    @property
-    def kinetic_energy(self):
-        if self.model._two_mass:
-            tm = self.model.loading
-            return 0.5 * (tm.m1 * self.output("v1") ** 2 + tm.m2 * self.velocity ** 2)
-        return 0.5 * self.model.m * self.velocity ** 2
-
-    @property
-    def stored_energy(self):
-        """Energy in the loading springs, then in the unloading spring until separation [J]."""
-        return self._energies[0]
-
-    @property
-    def dissipated_energy(self):
-        """Energy dissipated in the dampers, plus the plastic work at the switch [J]."""
-        return self._energies[1]
-
-    @property
-    def returned_energy(self):
-        """Energy given back by the unloading spring, ½ k_u (C − x_p)² = ½ m v′² [J].
-
-        For a two-mass loading law ½ k_u (x1 − x_p)² at the switch, part of
-        which stays in the masses' relative motion after separation.
-        """
-        s = self.switch
-        if self.model._two_mass:
-            return 0.5 * s["k_u"] * (s["x1m"] - s["x_p"]) ** 2
-        return 0.0 if self.model.plastic else 0.5 * s["k_u"] * (s["C"] - s["x_p"]) ** 2
-
-
-# ---------------------------------------------------------------------------
-# a two-mass loading law: the front element unloads, the coupling stays linear
-
-class _TwoMassPhases:
-    """Matrices and events of a two-mass loading law with an unloading front.
+class _FrontElement(_Unloading):
+    """A two-mass loading law whose front element unloads; the coupling stays linear.
 
     Loading: the linear two-mass model until the passenger compartment m2
     first stops (its maximum crush, the one compared with a test). Then the
@@ -528,25 +621,36 @@ class _TwoMassPhases:
     phase linear, so both come from the modal kernel exactly.
     """
 
-    def __init__(self, model):
-        tm = model.loading
-        self.model = model
-        self.tm = tm
-        self.A, _, self.z1, _, _ = tm._system
-        self.M = tm.m1 + tm.m2
+    # each trial law costs a search for its separation: one permanent set to start from
+    set_starts = (0.8,)
+
+    def __init__(self, law):
+        super().__init__(law)
+        self.A, _, self.z1, _, _ = law._system
+        self.M = law.m1 + law.m2
+
+    def validate(self, model):
+        if model.plastic:
+            raise ModelError("purely plastic unloading is defined for single-mass loading "
+                             "laws; give a two-mass loading law k_u or x_p")
 
     def unloading_matrix(self, k_u):
-        tm = self.tm
+        tm = self.law
         A = self.A.copy()
         A[1, 0] = -(k_u + tm.k2) / tm.m1
         A[1, 1] = -tm.c2 / tm.m1
         return A
 
+    @cached_property
+    def free_matrix(self):
+        """The state matrix after separation: the coupling alone."""
+        return self.unloading_matrix(0.0)
+
     def states(self, A, z0, t):
         return modal.modal_response(A, z0, np.eye(4), np.atleast_1d(np.asarray(t, float)))
 
-    def switch(self, v0):
-        tm = self.tm
+    def loaded(self, v0):
+        tm = self.law
         met = tm.crash(v0).metrics
         t_m, C = met.time_of_max_crush, met.max_crush
         if not np.isfinite(t_m):
@@ -554,12 +658,14 @@ class _TwoMassPhases:
                              "to unload from")
         z_m = self.states(self.A, v0 * self.z1, [t_m])[:, 0]
         x1m, v1m = z_m[0], z_m[1]
-        F_m = tm.k1 * x1m + tm.c1 * v1m
-        stored = 0.5 * tm.k1 * x1m ** 2
-        model = self.model
-        if model.plastic:
-            raise ModelError("purely plastic unloading is defined for single-mass loading laws; "
-                             "give a two-mass loading law k_u or x_p")
+        return dict(t_m=t_m, C=C, deflection=x1m, F_m=tm.k1 * x1m + tm.c1 * v1m,
+                    stored=0.5 * tm.k1 * x1m ** 2, z_m=z_m)
+
+    def switch(self, model, v0):
+        tm = self.law
+        s = self.loaded(v0)
+        t_m, C, z_m, x1m, F_m, stored = (s[k] for k in ("t_m", "C", "z_m", "deflection", "F_m",
+                                                         "stored"))
         k_u, x_p = _resolve_law(model.k_u, model.x_p, x1m, F_m, stored,
                                 f"the front crush x1 at the maximum crush of m2 (v0 = {v0:g} m/s)")
         A_u, off, tau_s, z_s = self.unloading_law(z_m, k_u, x_p)
@@ -611,27 +717,51 @@ class _TwoMassPhases:
         z_s = self.states(A_u, z_m - off, [tau_s])[:, 0] + off
         return A_u, off, tau_s, z_s
 
-    def evaluate(self, v0, t, s):
-        """States (4, T) and accelerations a1, a2 on the three phases."""
-        t = np.asarray(t, dtype=float)
+    def unloading(self, loaded, tau, k_u, x_p):
+        z_m = loaded["z_m"]
+        A_u, off, tau_s, z_s = self.unloading_law(z_m, k_u, x_p)
+        Z = np.empty((4, tau.size))
+        unl, free = (tau >= 0) & (tau <= tau_s), tau > tau_s
+        Z[:, tau < 0] = z_m[:, None]
+        Z[:, unl] = self.states(A_u, z_m - off, tau[unl]) + off[:, None]
+        Z[:, free] = self.states(self.free_matrix, z_s, tau[free] - tau_s)
+        return Z[2], Z[3]
+
+    def trajectory(self, model, v0, t, s):
+        """Crush, velocity, acceleration of m2, the extra outputs and the states at times t."""
         Z = np.empty((4, t.size))
         acc = np.empty((2, t.size))
-        A_f = self.unloading_matrix(0.0)
         phases = [(t <= s["t_m"], self.A, v0 * self.z1, 0.0, np.zeros(4)),
                   ((t > s["t_m"]) & (t <= s["t_sep"]), s["A_u"], s["z_m"] - s["offset"],
                    s["t_m"], s["offset"]),
-                  (t > s["t_sep"], A_f, s["z_s"], s["t_sep"], np.zeros(4))]
+                  (t > s["t_sep"], self.free_matrix, s["z_s"], s["t_sep"], np.zeros(4))]
         for mask, A, y0, t0, off in phases:
             if mask.any():
                 Y = self.states(A, y0, t[mask] - t0)
                 Z[:, mask] = Y + off[:, None]
                 dY = A @ Y
                 acc[:, mask] = dY[[1, 3]]
-        return Z, acc
+        extra = {"x1": Z[0], "v1": Z[1], "a1": acc[0], "relative_crush": Z[2] - Z[0]}
+        return Z[2], Z[3], acc[1], extra, Z
 
-    def energies(self, v0, t, s, Z):
+    def metrics(self, response, m):
+        from ..metrics import _peak
+
+        s = response.switch
+        e = abs(s["v_rebound"]) / response.v0
+        contact = response.time <= s["t_sep"]
+        peak, t_peak = _peak(response.time[contact], response.acceleration[contact])
+        dv = response.v0 + abs(s["v_rebound"])
+        return dataclasses.replace(
+            m, max_crush=s["C"], time_of_max_crush=s["t_m"], separation_time=s["t_sep"],
+            rebound_velocity=s["v_rebound"], restitution=e, delta_v=dv,
+            peak_deceleration=peak, time_of_peak_deceleration=t_peak,
+            mean_deceleration=dv / s["t_sep"], energy_dissipated=(1 - e * e) * m.energy_absorbed)
+
+    def energies(self, response):
         """Stored and dissipated energy histories [J] over the three phases."""
-        tm = self.tm
+        tm = self.law
+        s, t, Z, v0 = response.switch, response.time, response._Z, response.v0
         stored = np.empty(t.size)
         dissipated = np.empty(t.size)
         Q1 = tm.c1 * np.outer([0, 1.0, 0, 0], [0, 1.0, 0, 0])
@@ -661,7 +791,76 @@ class _TwoMassPhases:
             tau_s = np.array([s["t_sep"] - s["t_m"]])
             d_s = d_m + plastic + float(integral(s["A_u"], y_m, Q2, tau_s,
                                                  self.states(s["A_u"], y_m, tau_s))[0])
-            A_f = self.unloading_matrix(0.0)
             stored[free] = coupling[free]
-            dissipated[free] = d_s + integral(A_f, s["z_s"], Q2, t[free] - s["t_sep"], Z[:, free])
-        return stored, dissipated, plastic
+            dissipated[free] = d_s + integral(self.free_matrix, s["z_s"], Q2,
+                                              t[free] - s["t_sep"], Z[:, free])
+        return stored, dissipated
+
+    def plastic_work(self, response):
+        s = response.switch
+        return float(s["stored_front"] - 0.5 * s["k_u"] * (s["x1m"] - s["x_p"]) ** 2)
+
+    def kinetic_energy(self, response):
+        tm = self.law
+        return 0.5 * (tm.m1 * response.output("v1") ** 2 + tm.m2 * response.velocity ** 2)
+
+    def returned_energy(self, response):
+        s = response.switch
+        return 0.5 * s["k_u"] * (s["x1m"] - s["x_p"]) ** 2
+
+    def nlsys(self, model, v0):
+        tm = self.law
+        A, B, _, _, _ = tm._system
+        k_u, x_p = model._law_at(v0)
+        A_u = self.free_matrix  # the coupling alone; the front's force is added while in contact
+
+        def loading(z, cmax):
+            return z[3] > 0 and z[2] >= cmax - 1e-12 * max(abs(cmax), 1e-9)
+
+        def derivative(z, cmax, F):
+            if loading(z, cmax):
+                return A @ z + B[:, 1] * F
+            dz = A_u @ z + B[:, 1] * F
+            dz[1] -= max(k_u * (z[0] - x_p), 0.0) / tm.m1  # the unloading front, in contact
+            return dz
+
+        def update(t, state, u, params):
+            z, cmax = state[:4], state[4]
+            dz = derivative(z, cmax, float(np.atleast_1d(u)[0]))
+            return np.concatenate([dz, [max(dz[2], 0.0) if loading(z, cmax) else 0.0]])
+
+        def output(t, state, u, params):
+            z, cmax = state[:4], state[4]
+            dz = derivative(z, cmax, float(np.atleast_1d(u)[0]))
+            return np.array([z[2], z[3], dz[3]])
+
+        return ct.nlsys(update, output, inputs=["F"], outputs=["crush", "velocity", "acceleration"],
+                        states=[*tm.state_names, "C"], name=model.name)
+
+
+#: what unloads (`CrashModel.unloads`) -> the strategy of a two-phase model of it
+_UNLOADS = {"structure": _WholeStructure, "front": _FrontElement}
+
+
+def unloading_of(law):
+    """How the loading law `law` (a model) unloads: the strategy for its two-phase model.
+
+    Parameters
+    ----------
+    law : CrashModel
+        The loading law; its ``unloads`` picks the strategy.
+
+    Examples
+    --------
+    >>> import crashctl as cc
+    >>> from crashctl.models.twophase import unloading_of
+    >>> s = unloading_of(cc.Kelvin(k=4e5, c=2e4, m=1500.0)).loaded(15.0)
+    >>> round(s["C"], 4) == round(s["deflection"], 4)
+    True
+    """
+    try:
+        strategy = _UNLOADS[law.unloads]
+    except KeyError:
+        raise ModelError(f"{type(law).__name__} unloads {law.unloads!r}; a two-phase model "
+                         f"unloads one of {', '.join(_UNLOADS)}") from None
+    return strategy(law)

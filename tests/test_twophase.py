@@ -6,17 +6,22 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import crashctl as cc
+from crashctl.models.twophase import _UNLOADS, unloading_of
+
+from model_cases import CASES, example
 
 KELVIN = cc.Kelvin(k=4e5, c=2.5e4, m=1500.0)
 TWO_MASS = cc.TwoMass(m1=450, m2=900, c1=13300, c2=9800, k1=1_099_000, k2=693_000)
 HYBRID = cc.Hybrid2(k1=1e5, k2=1e6, c=2e4, m=1000.0)
+BURGERS = cc.Burgers(k1=1e6, c1=6e4, k2=5e5, c2=4e4, m=1500.0)
 V0 = 15.0
 
 
 def cars():
     return [cc.TwoPhase(KELVIN, k_u=2e6), cc.TwoPhase(KELVIN, x_p=0.3),
             cc.TwoPhase(KELVIN, k_u=3e6, x_p=0.4), cc.TwoPhase(HYBRID, k_u=3e6),
-            cc.TwoPhase(cc.Maxwell(k=8e5, c=6e4, m=1200.0), x_p=0.45)]
+            cc.TwoPhase(cc.Maxwell(k=8e5, c=6e4, m=1200.0), x_p=0.45),
+            cc.TwoPhase(BURGERS, x_p=0.75)]
 
 
 @pytest.mark.parametrize("car", cars(), ids=repr)
@@ -66,7 +71,7 @@ def test_piecewise_solution_matches_an_ode_integration_with_events(car):
     assert np.abs(x - ref).max() < 1e-8 * s["C"]
 
 
-@pytest.mark.parametrize("car", cars()[:4], ids=repr)
+@pytest.mark.parametrize("car", cars()[:4] + cars()[-1:], ids=repr)
 def test_nonlinear_io_system_agrees_with_the_exact_solution(car):
     r = car.crash(V0)
     sys = car.nlsys(v0=V0)
@@ -154,7 +159,7 @@ def nhtsa_comparison():
 
 def test_two_phase_fit_meets_the_targets_on_nhtsa_10146(nhtsa_comparison):
     """Ch 093, CFC 60, v0 = 57.09 km/h: the best two-phase model against the test."""
-    two_phase = [r for r in nhtsa_comparison if r.model.name.endswith("+unloading")]
+    two_phase = [r for r in nhtsa_comparison if isinstance(r.model, cc.TwoPhase)]
     best = min(two_phase, key=lambda r: r.contact_statistics.rmse)
     err = {k: abs(v["error_percent"]) for k, v in best.metrics.items()}
     assert err["max_crush"] < 1.0
@@ -164,7 +169,7 @@ def test_two_phase_fit_meets_the_targets_on_nhtsa_10146(nhtsa_comparison):
     # against about 19 % late for the single-phase hybrid fitted over the whole record
     assert nhtsa_comparison["hybrid1"].metrics["time_of_max_crush"]["error_percent"] > 15.0
     # and compare ranks the two-phase models with the single-phase ones
-    assert nhtsa_comparison.best.model.name.endswith("+unloading")
+    assert isinstance(nhtsa_comparison.best.model, cc.TwoPhase)
 
 
 def test_two_phase_fit_recovers_a_synthetic_test():
@@ -249,3 +254,73 @@ def test_two_mass_two_phase_fit_follows_a_synthetic_test():
     # the fitted model still follows the test within 1 cm RMS over the contact phase
     assert fit.contact_statistics.rmse < 1e-2
     assert abs(fit.metrics["max_crush"]["error_percent"]) < 1.0
+
+
+# -- every model as a loading law: one unloading strategy per what unloads -------------------
+
+def example_two_phase(name):
+    """The example model of `name` unloading from 80 % of its element's deflection."""
+    law = example(name)
+    s = unloading_of(law).loaded(V0)
+    d = s["deflection"]
+    x_p = 0.8 * d
+    k_u = min(0.75 * s["F_m"] / (d - x_p), s["stored"] / (d - x_p) ** 2)
+    return cc.TwoPhase(law, k_u=k_u, x_p=x_p)
+
+
+def test_every_registered_model_has_an_unloading_strategy():
+    for cls in cc.MODELS.values():
+        assert cls.unloads in _UNLOADS, cls.__name__
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_the_fits_unloading_model_is_the_models_own_trajectory(name):
+    car = example_two_phase(name)
+    phases = unloading_of(car.loading)
+    loaded = phases.loaded(V0)
+    s = car.switch(V0)
+    tau = np.linspace(-0.01, 1.5 * (s["t_sep"] - s["t_m"]), 301)
+    x, v = phases.unloading(loaded, tau, s["k_u"], s["x_p"])
+    x_ref, v_ref, _ = car.evaluate(V0, np.maximum(loaded["t_m"] + tau, 0.0))
+    held = tau <= 0
+    np.testing.assert_allclose(x[~held], x_ref[~held], rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(v[~held], v_ref[~held], rtol=1e-9, atol=1e-9)
+    # before the switch the unloading model holds the state at maximum crush
+    np.testing.assert_allclose(x[held], s["C"], rtol=1e-9)
+    np.testing.assert_allclose(v[held], 0.0, atol=1e-9 * V0)
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_energy_bookkeeping_for_every_loading_law(name):
+    r = example_two_phase(name).crash(V0)
+    total = r.kinetic_energy + r.stored_energy + r.dissipated_energy
+    np.testing.assert_allclose(total, r.initial_energy, rtol=1e-9)
+    assert r.plastic_work >= 0
+    assert r.metrics.restitution < 1
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_a_template_fit_recovers_every_two_phase_model(name):
+    truth = example_two_phase(name)
+    r = truth.crash(V0, t=np.arange(0.0, 1.5 * truth.switch(V0)["t_sep"], 1e-4))
+    kin = cc.Kinematics(r.time, r.crush, r.velocity, r.acceleration, v0=V0, mass=truth.m)
+    fit = cc.fit(cc.TwoPhase(cc.get_model(name)), kin)
+    assert isinstance(fit.model, cc.TwoPhase) and type(fit.model.loading) is type(truth.loading)
+    expected = {**truth.loading.parameters, "k_u": truth.k_u, "x_p": truth.x_p}
+    for key, value in expected.items():
+        assert fit.parameters[key] == pytest.approx(value, rel=1e-4), key
+    assert fit.contact_statistics.rmse < 1e-6
+
+
+def test_a_template_is_a_family_to_fit():
+    template = cc.TwoPhase(cc.Kelvin)
+    assert template.is_template and template.name == "kelvin+unloading"
+    assert repr(template) == "TwoPhase(Kelvin)"
+    assert [p.name for p in template.parameter_specs()] == ["k", "c", "m", "k_u", "x_p"]
+    assert cc.models.resolve("kelvin+unloading") == template
+    with pytest.raises(ValueError, match="no parameters to simulate"):
+        template.crash(V0)
+    with pytest.raises(ValueError, match="no parameters to change"):
+        template.replace(k=1e5)
+    with pytest.raises(ValueError, match="model family to fit"):
+        cc.TwoPhase(cc.Kelvin, k_u=1e6)
