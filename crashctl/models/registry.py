@@ -36,6 +36,18 @@ class ModelRegistry(Mapping):
     def __init__(self):
         self._classes = {}
         self._aliases = {}
+        self._composites = {}
+
+    def register_composite(self, suffix, cls):
+        """Let ``"<model name><suffix>"`` name ``cls(model class)`` (e.g. ``+unloading``).
+
+        Parameters
+        ----------
+        suffix : str
+        cls : type
+            Called with a registered model class; its instances resolve to themselves.
+        """
+        self._composites[_key(suffix)] = cls
 
     def register(self, cls):
         """Add a model class under its ``name`` and ``aliases``.
@@ -88,11 +100,10 @@ def get_model(model):
     >>> get_model("kelvin").__name__
     'Kelvin'
     """
-    from .base import CrashModel
-
-    if isinstance(model, type) and issubclass(model, CrashModel) and model in MODELS.values():
+    classes = tuple(MODELS.values())
+    if isinstance(model, type) and model in classes:
         return model
-    if isinstance(model, CrashModel):
+    if type(model) in classes:
         return type(model)
     try:
         return MODELS[model]
@@ -116,12 +127,13 @@ def resolve(spec):
     >>> resolve("hybrid-1").__name__
     'Hybrid1'
     """
-    from .twophase import TwoPhase
-
-    if isinstance(spec, TwoPhase):
+    composites = MODELS._composites
+    if isinstance(spec, tuple(composites.values())):
         return spec
-    if isinstance(spec, str) and _key(spec).endswith(TWO_PHASE_SUFFIX):
-        return TwoPhase(get_model(_key(spec)[:-len(TWO_PHASE_SUFFIX)]))
+    if isinstance(spec, str):
+        for suffix, cls in composites.items():
+            if _key(spec).endswith(suffix):
+                return cls(get_model(_key(spec)[:-len(suffix)]))
     return get_model(spec)
 
 

@@ -35,7 +35,7 @@ from .._validation import positive_scalar, time_array
 from ..kinematics import Kinematics
 from ..errors import ModelError
 from .base import ROLES, CrashModel, Parameter
-from .registry import TWO_PHASE_SUFFIX
+from .registry import MODELS, TWO_PHASE_SUFFIX
 
 __all__ = ["TwoPhase", "TwoPhaseResponse"]
 
@@ -864,3 +864,7 @@ def unloading_of(law):
         raise ModelError(f"{type(law).__name__} unloads {law.unloads!r}; a two-phase model "
                          f"unloads one of {', '.join(_UNLOADS)}") from None
     return strategy(law)
+
+
+# "kelvin+unloading" names TwoPhase(Kelvin)
+MODELS.register_composite(TWO_PHASE_SUFFIX, TwoPhase)
