@@ -47,7 +47,7 @@ __all__ = ["fit", "fit_two_phase", "model_name", "compare", "DEFAULT_MODELS", "F
 
 #: the options of `fit` and their defaults
 _OPTIONS = {"window": "end", "objective": "crush", "weights": None, "initial": None,
-            "mass": None, "v0": None, "mass_split": None}
+            "mass": None, "v0": None, "mass_split": None, "prepare": True}
 
 
 def model_name(model):
@@ -67,7 +67,7 @@ def model_name(model):
 
 
 def fit(model, data, *, window="end", objective="crush", weights=None, initial=None,
-        mass=None, v0=None, mass_split=None):
+        mass=None, v0=None, mass_split=None, prepare=True):
     """Fit a crash model to a measured pulse.
 
     Parameters
@@ -80,7 +80,13 @@ def fit(model, data, *, window="end", objective="crush", weights=None, initial=N
         as a template ``TwoPhase(Kelvin)`` or its name
         (``"kelvin+unloading"``).
     data : Pulse or Kinematics
-        The test; its impact speed and mass are used unless given.
+        The test; its impact speed and mass are used unless given. A
+        `crashctl.Pulse` (as a reader returns it) is prepared as the command
+        line prepares it — bias removed where there are samples before
+        impact, CFC 60 unless already filtered at that class or lower, the
+        sign that decelerates the car, t >= 0 — so the API and the command
+        line give the same answer for the same file. `Kinematics` are used
+        as they are.
     window : {'end', 'separation', 'tm'} or (start, stop), optional
         The fitted time span [s]: the whole record from t = 0 (default, as
         the paper fits the whole crush history), up to the test's separation
@@ -103,6 +109,9 @@ def fit(model, data, *, window="end", objective="crush", weights=None, initial=N
         (`TwoMass`: m1 / (m1 + m2)); fitted when not given. The test is
         compared with the model's measured mass (`CrashModel.measured`;
         `TwoMass`: m2, the passenger compartment, where the accelerometer sits).
+    prepare : bool, optional
+        Prepare a Pulse before integrating it (default True); False fits it
+        as it is.
 
     Returns
     -------
@@ -127,7 +136,7 @@ def fit(model, data, *, window="end", objective="crush", weights=None, initial=N
     'kelvin+unloading'
     """
     options = dict(window=window, objective=objective, weights=weights, initial=initial,
-                   mass=mass, v0=v0, mass_split=mass_split)
+                   mass=mass, v0=v0, mass_split=mass_split, prepare=prepare)
     spec = resolve(model)
     fitter = _fitter(spec)
     fixed = [k for k, v in options.items()
@@ -178,9 +187,9 @@ def _(spec):
     return _TWO_PHASE
 
 
-def _fit_linear(cls, data, *, window, objective, weights, initial, mass, v0, mass_split):
+def _fit_linear(cls, data, *, window, objective, weights, initial, mass, v0, mass_split, prepare):
     """Fit the linear model class `cls` (the body of `fit` for a model class)."""
-    kin = as_kinematics(data)
+    kin = as_kinematics(data, v0=v0, mass=mass, prepare=prepare)
     v0 = kin.v0 if v0 is None else float(v0)
     mass = mass if mass is not None else kin.mass
     if mass is None:
@@ -227,6 +236,6 @@ def _fit_two_phase(spec, data, **options):
 
 
 _LINEAR = _Fitter(_fit_linear)
-_TWO_PHASE = _Fitter(_fit_two_phase, options=("initial", "mass", "v0"),
+_TWO_PHASE = _Fitter(_fit_two_phase, options=("initial", "mass", "v0", "prepare"),
                      refusal="a two-phase fit chooses its own windows and objective (loading on "
                              "[0, t_m], unloading to separation)")

@@ -16,6 +16,7 @@ kernel with central differences.
 import numpy as np
 
 from .. import modal
+from ..defaults import CFC
 from ..errors import FitError
 from ..kinematics import Kinematics
 
@@ -33,20 +34,52 @@ _MAX_CANCELLATION = 1e3
 # ---------------------------------------------------------------------------
 # the test, the window and the objective
 
-def as_kinematics(data):
-    """The test's kinematics from impact on (t >= 0), from a Pulse or Kinematics.
+def as_kinematics(data, *, v0=None, mass=None, prepare=True):
+    """The test's kinematics from impact on (t >= 0) at impact speed `v0`.
+
+    A `Pulse` is prepared as the command line prepares it
+    (`crashctl.io.prepare_test`: bias removal where there are samples before
+    impact, the CFC 60 filter unless the channel is already filtered at that
+    class or lower, the sign that decelerates the car, t >= 0), unless
+    `prepare` is False, and integrated at `v0` — so that a file read with
+    `crashctl.read_nhtsa` and fitted gives the command line's answer, and
+    the test is always compared at the speed the model is simulated at.
+    `Kinematics` are taken as they are, re-integrated from their
+    acceleration where `v0` differs from theirs.
 
     Parameters
     ----------
     data : Pulse or Kinematics
-        The test (a Pulse is integrated).
+        The test.
+    v0 : float, optional
+        Impact speed [m/s]; default the test's.
+    mass : float, optional
+        Test mass [kg]; default the test's.
+    prepare : bool, optional
+        Prepare a Pulse before integrating it (default True).
     """
+    from ..io import prepare_test
+    from ..pulse import Pulse
+
+    for name, value, unit in (("v0", v0, "impact speed in m/s"), ("mass", mass, "mass in kg")):
+        if value is not None and (isinstance(value, bool) or not np.isfinite(float(value))
+                                  or float(value) <= 0):
+            raise FitError(f"{name} must be a finite positive {unit}, got {value!r}")
     if isinstance(data, Kinematics):
         kin = data
-    elif hasattr(data, "kinematics"):
-        kin = data.kinematics()
-    elif hasattr(data, "integrate"):
-        kin = data.integrate()
+        if v0 is not None and kin.v0 is not None and float(v0) != kin.v0:
+            kin = Pulse(kin.time, kin.acceleration, v0=float(v0), mass=kin.mass).integrate()
+    elif isinstance(data, Pulse):
+        pulse = data
+        if pulse.v0 is None and v0 is None:
+            raise FitError("the test has no impact speed; give v0= (m/s)")
+        if pulse.mass is None and mass is None:
+            raise FitError("the test has no mass; give mass= (kg)")
+        if prepare:
+            pulse = prepare_test(pulse, v0=v0, mass=mass, sign="auto", cfc=CFC)
+        elif v0 is not None:
+            pulse = pulse.with_v0(v0)
+        kin = pulse.integrate()
     else:
         raise TypeError(f"fit needs a Pulse or Kinematics, got {type(data).__name__}")
     if kin.time[0] < 0:

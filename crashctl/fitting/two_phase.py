@@ -18,7 +18,7 @@ from .problem import _SIGNALS, as_kinematics
 from .result import FitResult, _gof, _metric_errors
 
 
-def fit_two_phase(loading, data, *, mass=None, v0=None, initial=None):
+def fit_two_phase(loading, data, *, mass=None, v0=None, initial=None, prepare=True):
     """Fit a two-phase model (loading law, then elastic unloading) phase by phase.
 
     The loading law is fitted on [0, t_m] of the test with equal weights on
@@ -41,6 +41,8 @@ def fit_two_phase(loading, data, *, mass=None, v0=None, initial=None):
         As for `crashctl.fit`.
     initial : dict, optional
         Starting point of the loading law (as for `crashctl.fit`).
+    prepare : bool, optional
+        Prepare a Pulse as `crashctl.fit` does (default True).
 
     Returns
     -------
@@ -65,7 +67,7 @@ def fit_two_phase(loading, data, *, mass=None, v0=None, initial=None):
     from . import fit
 
     cls = get_model(loading)
-    kin = as_kinematics(data)
+    kin = as_kinematics(data, v0=v0, mass=mass, prepare=prepare)
     tm_test, sep_test = kin.metrics.time_of_max_crush, kin.metrics.separation_time
     if not (np.isfinite(tm_test) and np.isfinite(sep_test)):
         raise FitError("a two-phase fit needs a test that stops and separates in its record "
