@@ -356,8 +356,10 @@ def test_mme_written_layout(tmp_path, prepared):
     assert sorted(str(p.relative_to(out)) for p in out.rglob("*")) == [
         "Channel", "Channel/T1.001", "Channel/T1.chn", "T1.mme"]
     mme = (out / "T1.mme").read_text().splitlines()
-    assert mme[0] == "Data format                 :ISO-MME"
-    assert "Impact velocity             :57.09" in mme
+    assert mme[0] == "Data format edition number  :1.6"          # ISO/TS 13499, no 'Data format'
+    assert not any(line.startswith(("Data format ", "Impact velocity")) for line in mme[1:])
+    assert f"Velocity test object 1      :{prepared.v0:.10g}" in mme   # m/s
+    assert "Mass test object 1          :1719" in mme
     chn = (out / "Channel" / "T1.001").read_text().splitlines()
     assert "Unit                        :m/s**2" in chn
     assert "Number of samples           :3000" in chn
@@ -629,8 +631,6 @@ def test_mme_not_an_acceleration_and_not_found(tmp_path):
 
 @pytest.mark.parametrize("mme, chn, match, name, line", [
     (MME.replace("ISO-MME", "CSV"), CHN, "'Data format' is 'CSV', not ISO-MME", "HW01.mme", 1),
-    (MME.replace("Data format                 :ISO-MME\n", ""), CHN,
-     "missing header key 'Data format'", "HW01.mme", None),
     (MME + "this line has no colon\n", CHN, "is not a header line", "HW01.mme", 10),
     (MME.replace(":{velocity}", ":fast"), CHN, "'Impact velocity'", "HW01.mme", 8),
     (MME.replace(":1250 kg", ":1250 parsecs"), CHN, "'Mass test object 1'.*unknown unit", "HW01.mme", 7),
@@ -640,6 +640,13 @@ def test_mme_malformed_test_files(tmp_path, mme, chn, match, name, line):
     root = write_hand_layout(tmp_path / "HW01", mme=mme, chn=chn)
     with expect_error(match, root / ("Channel/" if name.endswith(".chn") else "") / name, line):
         read_mme(root)
+
+
+def test_mme_without_the_old_data_format_key(tmp_path):
+    # the standard has no 'Data format' key, only tests crashctl wrote before had it
+    root = write_hand_layout(tmp_path / "HW01",
+                             mme=MME.replace("Data format                 :ISO-MME\n", ""))
+    assert read_mme(root).v0 == pytest.approx(54 / 3.6)
 
 
 def test_mme_wrong_or_missing_containers(tmp_path):

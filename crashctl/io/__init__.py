@@ -8,13 +8,24 @@ was stored. Malformed input of any kind raises
 `crashctl.errors.CrashDataError` (a `ValueError`) naming the file and, where
 there is one, the line.
 
+Reading is bounded: only regular files are opened (a FIFO or a device is
+refused, never waited on), a file or archive member larger than
+`common.MAX_FILE_BYTES` (200 MiB) is refused and never read past that limit,
+a zip archive is unpacked, member by member and within limits, only into a
+temporary folder, and a value no crash test produces (an acceleration above
+`common.MAX_ACCELERATION`, 10^6 m/s², a time beyond `common.MAX_TIME`,
+10^4 s, ...) is refused with its line. Numbers are plain decimals
+(``-1.5e3``; not ``-1_0``).
+
 Modules
 -------
 nhtsa
     NHTSA EV5 ASCII downloads (`read_nhtsa`): the ``vNNNNN.EV5``
     specification, its channel files ``vNNNNN.CCC`` and the TSV download.
 mme
-    ISO-MME 1.6, ISO/TS 13499 (`read_mme`, `write_mme`), folder or .zip.
+    ISO-MME 1.6, ISO/TS 13499 (`read_mme`, `write_mme`), folder or .zip,
+    with the standard header (``Data format edition number``,
+    ``Velocity test object 1``, ``Mass test object 1``, ...).
 table
     CSV and other delimited tables (`read_csv`).
 crashtest
@@ -23,7 +34,8 @@ crashtest
 builtin
     Where the shipped NHTSA test 10146 is, and `BUILTIN`, its name.
 common
-    What the readers share: units, text files, numbers, time bases.
+    What the readers share: the limits, units, files and zip archives,
+    numbers, time bases.
 atomic
     Files and folders written whole or not at all (`atomic_file`,
     `replace_folder`, `savefig`, ...), for every output crashctl writes.

@@ -7,16 +7,17 @@ line and `crashctl.fit_many` read tests with.
 """
 
 import dataclasses
+import os
 import re
 import tempfile
-import zipfile
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 
 import numpy as np
 
 from ..errors import CrashDataError
 from . import builtin
 from .builtin import BUILTIN
+from .common import _Archive, _listdir, _MissingFileError, _read_bytes, _stat_regular
 from .mme import read_mme
 from .nhtsa import read_nhtsa
 from .table import read_csv
@@ -25,31 +26,58 @@ __all__ = ["read_test", "prepare_test", "BUILTIN"]
 
 
 def _first_line(path):
-    try:
-        with open(path, "rb") as fh:
-            for raw in fh:
-                line = raw.decode("latin-1").strip()
-                if line:
-                    return line
-    except OSError:
-        return ""
+    """The first non-blank line of a file, from its first 4 KiB only."""
+    for raw in _read_bytes(path, head=4096).splitlines():
+        line = raw.decode("latin-1").strip()
+        if line:
+            return line
     return ""
 
 
 _NHTSA_CHANNEL = re.compile(r"^v\d+(tsv)?\.\d{3}$", re.IGNORECASE)
+_MME_FIRST_LINE = re.compile(r"^data\s+format(\s+edition\s+number)?\s*:", re.IGNORECASE)
 
 
-def _safe_extract(archive, folder):
-    """Extract a zip's regular files into `folder` (no absolute paths or '..')."""
-    with zipfile.ZipFile(archive) as zf:
-        for info in zf.infolist():
-            parts = Path(info.filename.replace("\\", "/")).parts
-            if info.is_dir() or not parts or ".." in parts or Path(info.filename).is_absolute():
-                continue
-            target = folder.joinpath(*parts)
-            target.parent.mkdir(parents=True, exist_ok=True)
-            with zf.open(info) as src, open(target, "wb") as dst:
-                dst.write(src.read())
+def _is_nhtsa_file(name):
+    name = PurePosixPath(name).name
+    return name.lower().endswith(".ev5") or bool(_NHTSA_CHANNEL.match(name))
+
+
+def _holds_mme(folder):
+    """Whether a folder holds a <test>.mme, or one of its folders does (as `read_mme` looks)."""
+    entries = _listdir(folder)
+    if any(e.suffix.lower() == ".mme" and e.is_file() for e in entries):
+        return True
+    return any(e.is_dir() and any(f.suffix.lower() == ".mme" and f.is_file()
+                                  for f in _listdir(e)) for e in entries)
+
+
+def _read_nhtsa_archive(archive, names, channel, average, unit):
+    """An NHTSA test from the files `names` of an archive, unpacked into a temporary folder.
+
+    Errors name the files inside the archive, ``archive.zip!v10146/v10146.093``.
+    """
+    with tempfile.TemporaryDirectory(prefix="crashctl-zip-") as tmp:
+        files = archive.extract(names, tmp)
+        specs = sorted(f for f in files if f.suffix.lower() == ".ev5")
+        target = (specs or sorted(files))[0].parent
+        try:
+            return read_nhtsa(target, channel, average=average, unit=unit)
+        except CrashDataError as exc:
+            raise _in_archive(exc, tmp, archive) from None
+
+
+def _in_archive(exc, tmp, archive):
+    """`exc` about a file unpacked into `tmp`, naming that file inside the archive."""
+    def inside(text):
+        text = text.replace(tmp + os.sep, f"{archive.path}!")
+        return text.replace(tmp, str(archive.path))
+
+    path = exc.path
+    if path is not None and path.startswith(tmp):
+        one = os.pathsep not in path[len(tmp):]
+        path = archive.display(Path(path).relative_to(tmp).as_posix()) if one else inside(path)
+    return CrashDataError(inside(exc.reason), path, exc.line)
 
 
 def read_test(path, *, channel=None, average=False, unit=None, time_unit="s", time_column="time"):
@@ -86,7 +114,11 @@ def read_test(path, *, channel=None, average=False, unit=None, time_unit="s", ti
     Raises
     ------
     CrashDataError
-        For a missing file or a format that cannot be told or read.
+        For a missing file, one that is not a regular file (a FIFO, a
+        device), a format that cannot be told or read, or a damaged archive.
+        From a .zip only the test's own files are unpacked, into a temporary
+        folder, within the limits of `crashctl.io.common`; errors name them
+        inside the archive (``test.zip!v10146/v10146.093``).
 
     Examples
     --------
@@ -100,10 +132,10 @@ def read_test(path, *, channel=None, average=False, unit=None, time_unit="s", ti
     source = str(path)
     p = Path(path)
     if not p.exists():
-        raise CrashDataError("no such file or folder", p)
+        raise _MissingFileError("no such file or folder", p)
     table = dict(time=time_column, unit="g" if unit is None else unit, time_unit=time_unit)
     if p.is_dir():
-        names = [c.name for c in p.iterdir()]
+        names = [c.name for c in _listdir(p) if c.is_file()]
         lower = [n.lower() for n in names]
         if any(n.endswith(".ev5") for n in lower):
             return read_nhtsa(p, channel, average=average, unit=unit), source
@@ -111,34 +143,27 @@ def read_test(path, *, channel=None, average=False, unit=None, time_unit="s", ti
             return read_mme(p, channel), source
         if any(_NHTSA_CHANNEL.match(n) for n in names):
             return read_nhtsa(p, channel, average=average, unit=unit), source
+        if _holds_mme(p):
+            return read_mme(p, channel), source
         raise CrashDataError("cannot tell the format of this folder: it holds no NHTSA test "
                              "(vNNNNN.EV5 or vNNNNN.CCC files) and no ISO-MME test (<test>.mme)", p)
+    _stat_regular(p)            # a FIFO or a device is refused before anything opens it
     suffix = p.suffix.lower()
     if suffix == ".ev5":
         return read_nhtsa(p, channel, average=average, unit=unit), source
     if suffix == ".mme":
         return read_mme(p, channel), source
     if suffix == ".zip":
-        try:
-            with zipfile.ZipFile(p) as zf:
-                members = [n.lower() for n in zf.namelist()]
-        except (zipfile.BadZipFile, OSError) as exc:
-            raise CrashDataError(f"not a readable zip archive ({exc})", p) from None
-        if any(n.endswith(".mme") for n in members):
-            return read_mme(p, channel), source
-        if any(n.endswith(".ev5") or _NHTSA_CHANNEL.match(Path(n).name) for n in members):
-            with tempfile.TemporaryDirectory(prefix="crashctl-zip-") as tmp:
-                _safe_extract(p, Path(tmp))
-                specs = sorted(Path(tmp).rglob("*.[eE][vV]5"))
-                if specs:
-                    target = specs[0].parent
-                else:
-                    target = sorted(f for f in Path(tmp).rglob("*")
-                                    if _NHTSA_CHANNEL.match(f.name))[0].parent
-                pulse = read_nhtsa(target, channel, average=average, unit=unit)
+        with _Archive(p) as archive:
+            is_mme = any(n.lower().endswith(".mme") for n in archive.members)
+            nhtsa = [n for n in archive.members if _is_nhtsa_file(n)]
+            if not is_mme and nhtsa:
+                pulse = _read_nhtsa_archive(archive, nhtsa, channel, average, unit)
                 return dataclasses.replace(pulse, source=source), source
-        raise CrashDataError("the zip archive holds neither an ISO-MME test (.mme) nor an "
-                             "NHTSA test (.EV5)", p)
+            if not is_mme:
+                raise CrashDataError(f"the zip archive holds neither an ISO-MME test (.mme) "
+                                     f"nor an NHTSA test (.EV5){archive.ignored()}", p)
+        return read_mme(p, channel), source
     first = _first_line(p)
     if re.fullmatch(r"\.\d{3}", suffix):
         if ":" in first and not re.match(r"^[-+0-9.eE\s,;\t]+$", first):
@@ -153,7 +178,7 @@ def read_test(path, *, channel=None, average=False, unit=None, time_unit="s", ti
         return read_csv(p, acceleration=col, **table), source
     if first.startswith("-----") or "|" in first:
         return read_nhtsa(p, channel, average=average, unit=unit), source
-    if re.match(r"^data format\s*:", first, re.IGNORECASE):
+    if _MME_FIRST_LINE.match(first):
         return read_mme(p, channel), source
     col = "acceleration" if channel is None else channel
     return read_csv(p, acceleration=col, **table), source
@@ -182,13 +207,31 @@ def prepare_test(pulse, *, v0=None, mass=None, sign=1, cfc=60.0, progress=None):
     -------
     Pulse
 
+    Raises
+    ------
+    ValueError
+        If the impact speed or the mass is unknown.
+    CrashDataError
+        If a step cannot be done on the pulse (too few samples at t >= 0, no
+        samples before t = 0 to remove the bias from, ...); the message
+        names the pulse's file.
+
     Examples
     --------
     >>> pulse, _ = read_test("builtin")
     >>> prepare_test(pulse).channel.filter_class
     60.0
     """
-    progress = progress or (lambda msg: None)
+    try:
+        return _prepare(pulse, v0, mass, sign, cfc, progress or (lambda msg: None))
+    except CrashDataError as exc:
+        if exc.path is not None or not pulse.source:
+            raise
+        # the pulse's methods do not know its file: name it, as the readers do
+        raise CrashDataError(exc.reason, pulse.source, exc.line) from None
+
+
+def _prepare(pulse, v0, mass, sign, cfc, progress):
     if v0 is not None:
         pulse = pulse.with_v0(v0)
     if mass is not None:

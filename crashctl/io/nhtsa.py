@@ -9,6 +9,7 @@ file may also be read without its specification (`read_nhtsa`'s `unit`).
 
 import os
 import re
+from array import array
 from pathlib import Path
 
 import numpy as np
@@ -16,21 +17,20 @@ import numpy as np
 from ..errors import CrashDataError
 from ..pulse import ChannelInfo, Pulse
 from ..units import kmh
-from .common import (_ACCEL_UNITS, _MissingFileError, _accel_factor, _check_time, _is_number,
-                     _listdir, _number, _read_text, _split, _time_factor, _unit_key,
-                     _user_quantity)
+from .common import (_ACCEL_UNITS, MAX_MASS, MAX_SPEED, _accel_factor, _check_quantity,
+                     _check_samples, _check_time, _integer, _is_number, _lines, _listdir,
+                     _MissingFileError, _number, _read_text, _split, _stat_regular,
+                     _time_factor, _unit_key, _user_quantity)
 
 __all__ = ["read_nhtsa"]
 
 
 def _parse_xy(text, path, *, delimiter=None):
     """Two numeric columns, an optional header line; returns time, value, line numbers."""
-    rows, lines = [], []
+    # 8 bytes a value, where a list of float pairs would take some 100 bytes a row
+    times, values, lines = array("d"), array("d"), array("q")
     header_allowed = True
-    for lineno, raw in enumerate(text.splitlines(), start=1):
-        line = raw.strip()
-        if not line:
-            continue
+    for lineno, line in _lines(text, path):
         cells = _split(line, delimiter)
         if header_allowed and not all(_is_number(c) for c in cells if c):
             header_allowed = False
@@ -41,13 +41,12 @@ def _parse_xy(text, path, *, delimiter=None):
                                  f"spaces, got {len(cells)}: {line[:60]!r}"
                                  + (" (truncated file?)" if len(cells) == 1 else ""),
                                  path, lineno)
-        rows.append((_number(cells[0], path, lineno, "time"),
-                     _number(cells[1], path, lineno, "value")))
+        times.append(_number(cells[0], path, lineno, "time"))
+        values.append(_number(cells[1], path, lineno, "value"))
         lines.append(lineno)
-    if not rows:
+    if not times:
         raise CrashDataError("holds no data (empty or truncated file)", path)
-    data = np.array(rows, dtype=float)
-    return data[:, 0], data[:, 1], np.array(lines)
+    return np.asarray(times), np.asarray(values), np.asarray(lines)
 
 
 _EV5_SECTION = re.compile(r"^-{3,}\s*([A-Z0-9 ]+?)\s*-{3,}", re.IGNORECASE)
@@ -70,7 +69,9 @@ class _Ev5Channel:
         self.curve = self._int(f[1], "curve number")
         self.sensor, self.location, self.attachment, self.axis = f[2], f[3], f[4], f[5]
         self.x_unit, self.y_unit = f[6], f[7]
-        self.initial_velocity = self._float(f[13], "initial velocity (field 14)")
+        self.initial_velocity = _check_quantity(
+            self._float(f[13], "initial velocity (field 14)"), MAX_SPEED * 3.6, "km/h",
+            "initial velocity (field 14)", path, line)
         self.first_point = self._int(f[14], "first point (field 15)")
         self.last_point = self._int(f[15], "last point (field 16)")
         self.time_step_us = self._float(f[16], "time step (field 17)")
@@ -78,11 +79,7 @@ class _Ev5Channel:
         self.description = "|".join(f[19:]).strip()
 
     def _int(self, text, what):
-        try:
-            return int(text)
-        except ValueError:
-            raise CrashDataError(f"{what} {text!r} is not an integer",
-                                 self.path, self.line) from None
+        return _integer(text, self.path, self.line, what)
 
     def _float(self, text, what):
         if text == "":
@@ -113,10 +110,7 @@ class _Ev5Spec:
         text = _read_text(path)
         sections, current = {}, None
         self.test_number = ""
-        for lineno, raw in enumerate(text.splitlines(), start=1):
-            line = raw.strip()
-            if not line:
-                continue
+        for lineno, line in _lines(text, path):
             if line.startswith("#"):
                 match = re.search(r"Test\s+Number\s*:\s*(\S+)", line, re.IGNORECASE)
                 if match:
@@ -147,21 +141,20 @@ class _Ev5Spec:
             raise CrashDataError(f"TEST row has {len(fields)} fields, expected at least 15 "
                                  f"(field 15 is the closing speed in km/h)", path, lineno)
         text = fields[14].strip()
-        self.closing_speed_kmh = (_number(text, path, lineno, "closing speed (field 15)")
-                                  if text else None)
+        self.closing_speed_kmh = _check_quantity(
+            _number(text, path, lineno, "closing speed (field 15)") if text else None,
+            MAX_SPEED * 3.6, "km/h", "closing speed (field 15)", path, lineno)
         self.test_line = lineno
         self.vehicle_mass = {}
         for lineno, fields in sections["VEHICLE"]:
             if len(fields) < 11:
                 raise CrashDataError(f"VEHICLE row has {len(fields)} fields, expected at least "
                                      f"11 (field 11 is the test weight in kg)", path, lineno)
-            try:
-                vehicle = int(fields[0])
-            except ValueError:
-                raise CrashDataError(f"vehicle number {fields[0]!r} is not an integer",
-                                     path, lineno) from None
+            vehicle = _integer(fields[0], path, lineno, "vehicle number")
             text = fields[10].strip()
-            mass = _number(text, path, lineno, "test weight (field 11)") if text else None
+            mass = _check_quantity(
+                _number(text, path, lineno, "test weight (field 11)") if text else None,
+                MAX_MASS, "kg", "test weight (field 11)", path, lineno)
             self.vehicle_mass[vehicle] = (mass, lineno)
         self.channels = {}
         for lineno, fields in sections["INSTRUMENTATION"]:
@@ -251,13 +244,17 @@ def _nhtsa_channel(spec, curve, path, v0, mass):
     t_factor = _time_factor(ch.x_unit, spec.path, ch.line, "x unit (field 7)")
     time, value, lines = _parse_xy(_read_text(path), path)
     time = time * t_factor
+    _check_samples(time, value, factor, lines, path, ch.y_unit)
+    # a dropped sample shows as a gap in the time base, at its own line: before the count
+    dt = _check_time(time, lines, path) if time.size >= 2 else None
     expected = ch.last_point - ch.first_point + 1
     if time.size != expected:
         hint = " (truncated file?)" if time.size < expected else ""
         raise CrashDataError(f"holds {time.size} samples but the spec ({spec.path.name}, "
                              f"line {ch.line}) declares {expected} (points {ch.first_point} to "
                              f"{ch.last_point}){hint}", path, int(lines[-1]))
-    dt = _check_time(time, lines, path)
+    if dt is None:
+        dt = _check_time(time, lines, path)
     if ch.time_step_us:
         step = ch.time_step_us * 1e-6
         if abs(dt - step) > 1e-3 * step:
@@ -361,6 +358,8 @@ def read_nhtsa(path, channel=None, *, average=False, v0=None, mass=None, unit=No
     path = Path(path)
     if not path.exists():
         raise _MissingFileError("no such file or folder", path)
+    if not path.is_dir():
+        _stat_regular(path)         # a FIFO or device is refused before anything opens it
     spec_path, channel_file = None, None
     if path.is_dir():
         specs = [p for p in _listdir(path) if p.suffix.lower() == ".ev5" and p.is_file()]
@@ -437,6 +436,7 @@ def _bare_channel(path, *, v0, mass, unit):
     """A two-column NHTSA channel file read without its spec."""
     factor = _accel_factor(unit, given=" (unit=)")
     time, value, lines = _parse_xy(_read_text(path), path)
+    _check_samples(time, value, factor, lines, path, unit)
     dt = _check_time(time, lines, path)
     curve = _channel_curve(path)
     info = ChannelInfo(code="" if curve is None else f"{curve:03d}", unit=str(unit),

@@ -5,14 +5,15 @@ then one sample per line; lines starting with ``#`` are comments.
 """
 
 import re
+from array import array
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import CrashDataError
 from ..pulse import ChannelInfo, Pulse
-from .common import (_accel_factor, _check_time, _is_number, _number, _read_text, _split,
-                     _time_factor, _user_quantity)
+from .common import (_accel_factor, _check_samples, _check_time, _is_number, _lines, _number,
+                     _read_text, _split, _time_factor, _user_quantity)
 
 __all__ = ["read_csv"]
 
@@ -83,9 +84,12 @@ def read_csv(path, *, time="time", acceleration="acceleration", unit="g", time_u
     Raises
     ------
     CrashDataError
-        For a missing file, an unknown unit or column, a short row, a value
-        that is not a number or not finite, or a time that is not strictly
-        increasing and uniform (with the line number).
+        For a missing file, one that is not a regular file or is larger than
+        `crashctl.io.common.MAX_FILE_BYTES`, an unknown unit or column, a
+        short row, a value that is not a plain decimal number, not finite or
+        beyond the limits of `crashctl.io.common` (an acceleration above
+        ``MAX_ACCELERATION``, a time above ``MAX_TIME``), or a time that is
+        not strictly increasing and uniform (with the line number).
 
     Examples
     --------
@@ -101,11 +105,11 @@ def read_csv(path, *, time="time", acceleration="acceleration", unit="g", time_u
     factor = _accel_factor(unit, given=" (unit=)")
     t_factor = _time_factor(time_unit, given=" (time_unit=)")
     text = _read_text(path)
-    header, rows, lines = None, [], []
+    header = None
+    times, values, lines = array("d"), array("d"), array("q")
     t_col = a_col = None
-    for lineno, raw in enumerate(text.splitlines(), start=1):
-        line = raw.strip()
-        if not line or line.startswith("#"):
+    for lineno, line in _lines(text, path):
+        if line.startswith("#"):
             continue
         if delimiter is None and t_col is None:
             delimiter = _sniff_delimiter(line)
@@ -125,17 +129,19 @@ def read_csv(path, *, time="time", acceleration="acceleration", unit="g", time_u
             raise CrashDataError(f"row has {len(cells)} column(s), the time and acceleration "
                                  f"columns need {need}: {line[:60]!r} (truncated file?)",
                                  path, lineno)
-        rows.append((_number(cells[t_col], path, lineno, "time"),
-                     _number(cells[a_col], path, lineno, "acceleration")))
+        times.append(_number(cells[t_col], path, lineno, "time"))
+        values.append(_number(cells[a_col], path, lineno, "acceleration"))
         lines.append(lineno)
-    if not rows:
+    if not times:
         raise CrashDataError("holds no data rows (empty or truncated file)", path)
-    data = np.array(rows, dtype=float)
-    t = data[:, 0] * t_factor
-    dt = _check_time(t, np.array(lines), path)
+    t = np.asarray(times) * t_factor
+    raw = np.asarray(values)
+    lines = np.asarray(lines)
+    _check_samples(t, raw, factor, lines, path, unit)
+    dt = _check_time(t, lines, path)
     col_name = (header[a_col].strip() if header is not None else f"column {a_col}")
     info = ChannelInfo(code=col_name, unit=str(unit), sample_interval=dt,
                        history=(f"read from {Path(path).name}",))
     v0 = None if v0 is None else _user_quantity("v0", v0, "speed", "m/s")
     mass = None if mass is None else _user_quantity("mass", mass, "mass", "kg")
-    return Pulse(t, data[:, 1] * factor, v0=v0, mass=mass, channel=info, source=str(path))
+    return Pulse(t, raw * factor, v0=v0, mass=mass, channel=info, source=str(path))
