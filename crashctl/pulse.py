@@ -69,6 +69,10 @@ def _frozen(arr):
     return arr
 
 
+#: the history step of a pulse trimmed to start at impact, the end of its preparation
+_TRIMMED_AT_IMPACT = "trimmed to t >= 0 s"
+
+
 @dataclass(frozen=True)
 class ChannelInfo:
     """Where a pulse came from and what has been done to it.
@@ -406,8 +410,23 @@ class Pulse:
             raise CrashDataError(f"trim to [{start}, {stop}] s leaves {int(keep.sum())} sample(s) of "
                              f"the record [{self.time[0]:g}, {self.time[-1]:g}] s; need at least 2")
         rng = f"t >= {float(start):g} s" + ("" if stop is None else f", t <= {float(stop):g} s")
+        # the preparation's last step, recognised by `is_prepared`
         return self._replace(time=self.time[keep], acceleration=self.acceleration[keep],
                              channel=self.channel.with_step(f"trimmed to {rng}"))
+
+    @property
+    def is_prepared(self):
+        """Whether the pulse was prepared for integration (`prepare`, or
+        `crashctl.io.prepare_test`): trimmed to start at impact, so its bias,
+        filter and sign were settled before.
+
+        Examples
+        --------
+        >>> p = Pulse([-0.001, 0.0, 0.001, 0.002], [0.0, -1.0, -2.0, 0.0])
+        >>> p.is_prepared, p.trim(0.0).is_prepared
+        (False, True)
+        """
+        return _TRIMMED_AT_IMPACT in self.channel.history
 
     def with_sign(self, sign):
         """The pulse with its sign kept, flipped, or chosen automatically.

@@ -19,6 +19,7 @@ from .. import modal
 from ..defaults import CFC
 from ..errors import FitError
 from ..kinematics import Kinematics
+from ..plausibility import check_test, check_time
 
 _SIGNALS = ("crush", "velocity", "acceleration")
 _OBJECTIVES = {"crush": {"crush": 1.0},
@@ -37,7 +38,8 @@ _MAX_CANCELLATION = 1e3
 def as_kinematics(data, *, v0=None, mass=None, prepare=True):
     """The test's kinematics from impact on (t >= 0) at impact speed `v0`.
 
-    A `Pulse` is prepared as the command line prepares it
+    A `Pulse` not yet prepared (`Pulse.is_prepared`) is prepared as the
+    command line prepares it
     (`crashctl.io.prepare_test`: bias removal where there are samples before
     impact, the CFC 60 filter unless the channel is already filtered at that
     class or lower, the sign that decelerates the car, t >= 0), unless
@@ -45,7 +47,8 @@ def as_kinematics(data, *, v0=None, mass=None, prepare=True):
     `crashctl.read_nhtsa` and fitted gives the command line's answer, and
     the test is always compared at the speed the model is simulated at.
     `Kinematics` are taken as they are, re-integrated from their
-    acceleration where `v0` differs from theirs.
+    acceleration where `v0` differs from theirs. A measured test (a Pulse)
+    must pass `crashctl.plausibility.check_test`.
 
     Parameters
     ----------
@@ -75,11 +78,15 @@ def as_kinematics(data, *, v0=None, mass=None, prepare=True):
             raise FitError("the test has no impact speed; give v0= (m/s)")
         if pulse.mass is None and mass is None:
             raise FitError("the test has no mass; give mass= (kg)")
-        if prepare:
+        check_time(pulse.time, source=pulse.source)
+        if prepare and not pulse.is_prepared:
             pulse = prepare_test(pulse, v0=v0, mass=mass, sign="auto", cfc=CFC)
-        elif v0 is not None:
-            pulse = pulse.with_v0(v0)
+        else:
+            pulse = pulse if v0 is None else pulse.with_v0(v0)
+            pulse = pulse if mass is None else pulse.with_mass(mass)
         kin = pulse.integrate()
+        # a measured test is held against real crashes before anything is fitted to it
+        check_test(kin.window(0.0, None) if kin.time[0] < 0 else kin, source=pulse.source)
     else:
         raise TypeError(f"fit needs a Pulse or Kinematics, got {type(data).__name__}")
     if kin.time[0] < 0:
