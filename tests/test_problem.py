@@ -37,3 +37,17 @@ def test_the_test_is_integrated_at_the_speed_the_model_runs_at():
     np.testing.assert_allclose(result.test.velocity[0], 20.0)
     kin = cc.fit("kelvin", response, v0=20.0)
     assert kin.test.v0 == 20.0 and kin.test.velocity[0] == pytest.approx(20.0)
+
+
+def test_a_free_mass_split_reaches_the_better_two_mass_optimum():
+    # on [0, t_m] of the built-in test the usual starts all run into the valley where
+    # the coupling goes rigid (cost 0.7485); seeds from fixed splits find 0.6941
+    from crashctl.fitting.problem import _Problem, fit_window, objective_weights
+
+    kin = cc.datasets.nhtsa_10146().integrate()
+    result = cc.fit("two-mass", kin, window="tm", objective="kinematics")
+    (start, stop), _ = fit_window(kin, "tm")
+    problem = _Problem(cc.TwoMass, kin.window(start, stop), kin.v0, kin.mass,
+                       objective_weights("kinematics", None), None)
+    theta = problem.theta_of(result.parameters)
+    assert float(problem.cost(np.atleast_2d(theta))[0]) < 0.6942

@@ -146,6 +146,30 @@ def fit(model, data, *, window="end", objective="crush", weights=None, initial=N
     return fitter.run(spec, data, **{k: options[k] for k in fitter.options})
 
 
+#: fixed shares of the first mass whose fits seed the free-split search
+_SPLIT_SEEDS = (0.1, 0.2, 0.35)
+
+
+def _split_seeds(cls, seg, v0, mass, weights, kin):
+    """Starting points of a free mass split, from short fits at fixed splits.
+
+    With two masses the cost has wide valleys in which the coupling goes
+    rigid and the model acts as one Kelvin model, whatever the split; seen
+    from the usual grid, a fit runs into one of them. Fits at a few fixed
+    splits first settle the elements for each split, so the free polish
+    also starts near minima with a working coupling (on NHTSA 10146, [0, t_m],
+    crush and velocity: a cost of 0.6941 instead of 0.7485).
+    """
+    seeds = []
+    for share in _SPLIT_SEEDS:
+        fixed = _Problem(cls, seg, v0, mass, weights, share)
+        starts = _pick_starts(fixed, _candidates(fixed, kin.metrics))
+        theta, cost, _, _ = _levenberg_marquardt(fixed, starts, max_iter=3,
+                                                 stride=max(1, fixed.t.size // 300))
+        seeds.append(np.append(theta[int(np.argmin(cost))], np.log(share / (1 - share))))
+    return np.array(seeds)
+
+
 def _is_default(value, default):
     return value is default or (isinstance(value, str) and value == default)
 
@@ -222,7 +246,12 @@ def _fit_linear(cls, data, *, window, objective, weights, initial, mass, v0, mas
     theta, cost, it1, _ = _levenberg_marquardt(problem, starts, max_iter=3,
                                                stride=max(1, problem.t.size // 300))
     lead = int(np.argmin(cost))
-    theta, cost, it2, normal = _levenberg_marquardt(problem, theta[lead:lead + 1], max_iter=3000)
+    polish = theta[lead:lead + 1]
+    if problem.fit_split:
+        polish = np.vstack([polish, _split_seeds(cls, seg, v0, float(mass), weights, kin)])
+    theta, cost, it2, normal = _levenberg_marquardt(problem, polish, max_iter=3000)
+    best = int(np.argmin(np.where(np.isfinite(cost), cost, np.inf)))
+    theta, cost, normal = theta[best:best + 1], cost[best:best + 1], normal[best:best + 1]
     if not np.isfinite(cost[0]):
         raise RuntimeError(f"fitting {cls.__name__} failed: no finite cost from {len(starts)} starting "
                            f"points picked among {len(candidates)} (window {start:.4f}–{stop:.4f} s, "
