@@ -155,11 +155,31 @@ def _labels(labels, n, defaults):
     return labels
 
 
-def _axes(axes, n, figsize):
+def _figure(n, figsize, **kwargs):
+    """A new figure with `n` axes in a column, laid out so that legends beside the axes fit."""
     import matplotlib.pyplot as plt
 
+    return plt.subplots(n, 1, squeeze=False, figsize=figsize, layout="constrained", **kwargs)
+
+
+def _legend(ax, **kwargs):
+    """A legend beside `ax` where the layout makes room for it, else inside, where it covers least.
+
+    Inside, a legend of many curves covers some of them whatever its place;
+    beside the axes it covers none. A constrained layout (the figures these
+    functions make) shrinks the axes to fit it; in axes of another layout,
+    the caller's, it stays inside.
+    """
+    from matplotlib.layout_engine import ConstrainedLayoutEngine
+
+    if isinstance(ax.figure.get_layout_engine(), ConstrainedLayoutEngine):
+        return ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, **kwargs)
+    return ax.legend(loc="best", **kwargs)
+
+
+def _axes(axes, n, figsize):
     if axes is None:
-        fig, axes = plt.subplots(n, 1, sharex=True, squeeze=False, figsize=figsize)
+        fig, axes = _figure(n, figsize, sharex=True)
         return fig, axes[:, 0]
     axes = np.atleast_1d(np.asarray(axes, dtype=object)).ravel()
     if axes.size != n:
@@ -171,7 +191,7 @@ def _axes(axes, n, figsize):
 # kinematics (Figs. 8-10) and energies (Fig. 11)
 
 def plot_kinematics(test, *models, signals=("acceleration", "velocity", "crush"), axes=None,
-                    labels=None, events=True, title=None):
+                    labels=None, events=True, title=None, view="test"):
     """Test against models: acceleration [g], velocity [m/s], crush [m] over time [ms].
 
     The seed paper's Figs. 8–10 in one column of axes.
@@ -194,11 +214,23 @@ def plot_kinematics(test, *models, signals=("acceleration", "velocity", "crush")
         Mark each curve's maximum crush (C, t_m) on the crush axes.
     title : str, optional
         Title of the top axes.
+    view : {'test', 'all'}, default 'test'
+        With a test, ``'test'`` scales each axes to the test's range and a
+        margin of a quarter of it either side, so that a model far off the
+        test (a spring-mass fit, say) leaves the view rather than squeeze the
+        test and the close fits into a sliver of it; ``'all'`` shows every
+        curve whole.
 
     Returns
     -------
     fig : matplotlib.figure.Figure
     axes : ndarray of Axes
+
+    Notes
+    -----
+    In a figure the function makes, the legend stands beside the top axes,
+    where it covers no curve; in axes given to it, it goes inside, where it
+    covers least.
 
     Examples
     --------
@@ -209,6 +241,8 @@ def plot_kinematics(test, *models, signals=("acceleration", "velocity", "crush")
     >>> len(axes), len(axes[0].lines) >= 2
     (1, True)
     """
+    if view not in ("test", "all"):
+        raise ValueError(f"view must be 'test' or 'all', got {view!r}")
     signals = tuple(signals)
     bad = [s for s in signals if s not in _SIGNALS]
     if bad or not signals:
@@ -217,7 +251,7 @@ def plot_kinematics(test, *models, signals=("acceleration", "velocity", "crush")
     if not items:
         raise ValueError("nothing to plot: give a test and/or model responses")
     names = _labels(labels, len(items), [label for _, label, _ in items])
-    fig, axes = _axes(axes, len(signals), (7.0, 2.3 * len(signals) + 0.7))
+    fig, axes = _axes(axes, len(signals), (8.6, 2.3 * len(signals) + 0.7))
     for i, ((kin, _, model), label) in enumerate(zip(items, names)):
         style = _TEST_STYLE if model is None and i == 0 and test is not None else \
             _model_style(model, i)
@@ -231,8 +265,14 @@ def plot_kinematics(test, *models, signals=("acceleration", "velocity", "crush")
         ax.set_ylabel(_SIGNALS[signal][0])
         ax.axhline(0.0, color="0.8", lw=0.6, zorder=0)
         ax.grid(True, alpha=0.3)
+        if view == "test" and test is not None and items[0][2] is None:
+            values = getattr(items[0][0], signal) * _SIGNALS[signal][1]
+            lo, hi = float(values.min()), float(values.max())
+            pad = 0.25 * (hi - lo) or 1.0
+            low, high = ax.get_ylim()
+            ax.set_ylim(max(low, lo - pad), min(high, hi + pad))
     axes[-1].set_xlabel("time [ms]")
-    axes[0].legend(loc="best", fontsize="small")
+    _legend(axes[0], fontsize="small")
     if title:
         axes[0].set_title(title)
     return fig, axes
@@ -265,8 +305,6 @@ def plot_energy_breakdown(response, ax=None, *, title=None):
     >>> [t.get_text() for t in ax.get_legend().get_texts()]
     ['kinetic', 'spring k1', 'spring k2', 'damper c', '½ M v0²']
     """
-    import matplotlib.pyplot as plt
-
     kin, _, model = _kinematics(response)
     if isinstance(kin, CrashResponse):
         parts = {"kinetic": kin.kinetic_energy}
@@ -280,7 +318,8 @@ def plot_energy_breakdown(response, ax=None, *, title=None):
     else:
         raise TypeError("the energy breakdown needs a model response (CrashResponse or FitResult)")
     if ax is None:
-        fig, ax = plt.subplots(figsize=(7.0, 3.2))
+        fig, ax = _figure(1, (8.6, 3.2))
+        ax = ax[0, 0]
     else:
         fig = ax.figure
     t = kin.time * 1e3
@@ -290,7 +329,7 @@ def plot_energy_breakdown(response, ax=None, *, title=None):
     ax.set_ylabel("energy [kJ]")
     ax.set_xlim(t[0], t[-1])
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="lower right", fontsize="small")
+    _legend(ax, fontsize="small")
     ax.set_title(title if title is not None else
                  f"energy of the {model.name} model: kinetic + stored + dissipated = ½ M v0²",
                  fontsize="medium")
@@ -331,6 +370,8 @@ def plot_energy(test, *models, breakdown=True, axes=None, labels=None):
     >>> len(axes)
     2
     """
+    from matplotlib.lines import Line2D
+
     items = curves(test, *models)
     if not items:
         raise ValueError("nothing to plot: give a test and/or model responses")
@@ -350,9 +391,11 @@ def plot_energy(test, *models, breakdown=True, axes=None, labels=None):
         else:
             chosen = _kinematics(breakdown)[0]
     n = 2 if chosen is not None else 1
-    fig, axes = _axes(axes, n, (7.0, 3.0 * n + 0.6))
+    fig, axes = _axes(axes, n, (8.6, 3.0 * n + 0.6))
     names = _labels(labels, len(items), [label for _, label, _ in items])
     ax = axes[0]
+    # one legend entry per curve's colour and one per kind of energy, not one per line
+    handles = []
     for i, ((kin, _, model), label) in enumerate(zip(items, names)):
         if kin.mass is None:
             raise ValueError(f"{label}: the kinematics have no mass, so no energies")
@@ -362,11 +405,14 @@ def plot_energy(test, *models, breakdown=True, axes=None, labels=None):
         ax.plot(t, kin.absorbed_energy / 1e3, label=f"{label} absorbed", **style)
         dotted = dict(style, ls=":")
         ax.plot(t, kin.kinetic_energy / 1e3, label=f"{label} kinetic", **dotted)
+        handles.append(Line2D([], [], label=label, **style))
+    handles += [Line2D([], [], color="0.35", lw=1.4, label="absorbed (solid)"),
+                Line2D([], [], color="0.35", lw=1.4, ls=":", label="kinetic (dotted)")]
     ax.set_ylabel("energy [kJ]")
     if n == 1:
         ax.set_xlabel("time [ms]")
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize="x-small", ncol=2)
+    _legend(ax, handles=handles, fontsize="small")
     ax.set_title("crush energy: absorbed ½M(v0² − v²) and kinetic ½Mv²", fontsize="medium")
     if chosen is not None:
         plot_energy_breakdown(chosen, axes[1])
@@ -499,13 +545,12 @@ def plot_pole_zero(*models, ax=None, labels=None, title="Pole-zero map: force �
     ['hybrid1', 'hybrid2']
     """
     import control as ct
-    import matplotlib.pyplot as plt
-
     from matplotlib.lines import Line2D
 
     items, systems, names, styled = _systems(models, labels)
     if ax is None:
-        fig, ax = plt.subplots(figsize=(6.4, 4.8))
+        fig, ax = _figure(1, (8.0, 4.8))
+        ax = ax[0, 0]
     handles = []
     for i, (G, name, model) in enumerate(zip(systems, names, styled)):
         color = _model_style(model, i)["color"]
@@ -514,8 +559,8 @@ def plot_pole_zero(*models, ax=None, labels=None, title="Pole-zero map: force �
         size = 13 if i % 2 else 7
         ct.pole_zero_plot(G, ax=ax, color=color, marker_size=size, title=title)
         handles.append(Line2D([], [], color=color, marker="x", ms=7, ls="", label=name))
-    ax.legend(handles=handles, loc="best", fontsize="small", title="× poles, ○ zeros",
-              title_fontsize="small")
+    _legend(ax, handles=handles, fontsize="small", title="× poles, ○ zeros",
+            title_fontsize="small")
     points = np.concatenate([np.concatenate([G.poles(), G.zeros()]) for G in systems])
     shown = _in_view(points)
     if not shown.all():
@@ -569,7 +614,6 @@ def plot_bode(*models, axes=None, labels=None, omega_limits=None, omega_num=None
     (2,)
     """
     import control as ct
-    import matplotlib.pyplot as plt
 
     items, systems, names, styled = _systems(models, labels)
     if omega_limits is None:
@@ -579,7 +623,7 @@ def plot_bode(*models, axes=None, labels=None, omega_limits=None, omega_num=None
         p = p[p > 1e-9 * p.max()]
         omega_limits = (10 ** np.floor(np.log10(p.min() / 10)), 10 ** np.ceil(np.log10(p.max() * 10)))
     if axes is None:
-        fig, axes = plt.subplots(2, 1, sharex=True, squeeze=False, figsize=(6.4, 5.6))
+        fig, axes = _figure(2, (8.0, 5.6), sharex=True)
     else:
         axes = np.asarray(axes, dtype=object).reshape(2, 1)
     for i, (G, name, model) in enumerate(zip(systems, names, styled)):
@@ -590,7 +634,13 @@ def plot_bode(*models, axes=None, labels=None, omega_limits=None, omega_num=None
     for ax in axes:
         if ax.get_legend() is not None:
             ax.get_legend().remove()
-    axes[0].legend(loc="best", fontsize="small")
+    for ax in axes:
+        # python-control's dark grid on every decade and minor tick drowns the curves
+        ax.grid(True, which="major", color="0.75", lw=0.6)
+        ax.grid(True, which="minor", color="0.9", lw=0.4)
+    _legend(axes[0], fontsize="small")
+    if title:
+        axes[0].set_title(title, fontsize="medium")
     axes[0].set_ylabel("magnitude [m/N]")
     axes[1].set_ylabel("phase [deg]")
     axes[1].set_xlabel("frequency [rad/s]")

@@ -116,15 +116,64 @@ def test_is_time_response_data(kin):
 
 def test_to_pandas_columns_and_values():
     t, x, v, a = spring_mass_arrays(21)
-    k = cc.Kinematics(t, x, v, a, extra={"x1": 2 * x, "relative_crush": -x})
+    k = cc.Kinematics(t, x, v, a, extra={"x1": 2 * x, "relative_crush": -x, "mode": x})
     df = k.to_pandas()
-    assert list(df.columns) == ["time", "crush", "velocity", "acceleration", "x1", "relative_crush"]
-    np.testing.assert_array_equal(df["time"], t)
-    np.testing.assert_array_equal(df["crush"], x)
-    np.testing.assert_array_equal(df["velocity"], v)
-    np.testing.assert_array_equal(df["acceleration"], a)
-    np.testing.assert_array_equal(df["x1"], 2 * x)
+    # python-control's TimeResponseData.to_pandas names the columns without units
+    assert list(ct.TimeResponseData.to_pandas(k).columns)[:4] == ["time", "crush", "velocity",
+                                                                  "acceleration"]
+    assert list(df.columns) == ["time [s]", "crush [m]", "velocity [m/s]", "acceleration [m/s²]",
+                                "x1 [m]", "relative_crush [m]", "mode"]
+    np.testing.assert_array_equal(df["time [s]"], t)
+    np.testing.assert_array_equal(df["crush [m]"], x)
+    np.testing.assert_array_equal(df["velocity [m/s]"], v)
+    np.testing.assert_array_equal(df["acceleration [m/s²]"], a)
+    np.testing.assert_array_equal(df["x1 [m]"], 2 * x)
     assert len(df) == 21
+
+
+def test_model_responses_add_their_energies_to_the_table():
+    r = cc.Hybrid1(k1=1.3e4, k2=5.8e5, c=1.8e4, m=873.0).crash(cc.kmh(35))
+    df = r.to_pandas()
+    assert list(df.columns)[4:] == ["kinetic energy [J]", "spring k1 energy [J]",
+                                    "spring k2 energy [J]", "damper c energy [J]"]
+    np.testing.assert_allclose(df.iloc[:, 4:].sum(axis=1), r.initial_energy, rtol=1e-9)
+    two = cc.TwoMass(m1=450, m2=900, k1=1.099e6, k2=6.93e5, c1=1.33e4, c2=9.8e3).crash(15.0)
+    assert list(two.to_pandas().columns)[4:8] == ["x1 [m]", "v1 [m/s]", "a1 [m/s²]",
+                                                  "relative_crush [m]"]
+    phased = cc.TwoPhase(cc.Kelvin(k=4e5, c=2.5e4, m=1500.0), k_u=2e6).crash(15.0)
+    df = phased.to_pandas()
+    np.testing.assert_allclose(df[["kinetic energy [J]", "stored energy [J]",
+                                   "dissipated energy [J]"]].sum(axis=1),
+                               phased.initial_energy, rtol=1e-6)
+
+
+def test_to_pandas_says_how_to_get_pandas(kin, monkeypatch):
+    import builtins
+
+    real_import = builtins.__import__
+
+    def no_pandas(name, *args, **kwargs):
+        if name == "pandas" or name.startswith("pandas."):
+            raise ModuleNotFoundError("No module named 'pandas'")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_pandas)
+    with pytest.raises(ImportError, match=r"to_pandas needs pandas.*pip install pandas"):
+        kin.to_pandas()
+
+
+def test_repr_is_one_line_with_the_metrics(kin):
+    text = repr(kin)
+    assert text.startswith("Kinematics(201 samples, 0–300 ms, v0 = 10 m/s, mass = 1000 kg; ")
+    assert "C = 0.5 m at t_m = 78.54 ms" in text and "\n" not in text
+    assert "object at 0x" not in text
+    r = cc.Kelvin(k=4e5, c=2e4, m=1500.0).crash(15.0)
+    assert repr(r).startswith("CrashResponse(Kelvin(k=400000, c=20000, m=1500), ")
+    stops_late = cc.Kinematics(*spring_mass_arrays(11, t_end=0.05), mass=MASS)
+    assert "no maximum crush in the record" in repr(stops_late)
+    html = kin._repr_html_()
+    assert html.startswith("<table>") and "maximum dynamic crush C" in html
+    assert "<td>0.5</td><td>m</td>" in html
 
 
 def test_plot_works_under_agg(kin):

@@ -299,7 +299,9 @@ def test_response_is_time_response_data():
     r = cc.Kelvin(k=1e5, c=1e3, m=1000.0).crash(10.0)
     assert isinstance(r, ct.TimeResponseData)
     df = r.to_pandas()
-    assert list(df.columns) == ["time", "crush", "velocity", "acceleration"]
+    assert list(df.columns) == ["time [s]", "crush [m]", "velocity [m/s]", "acceleration [m/s²]",
+                                "kinetic energy [J]", "spring k energy [J]", "damper c energy [J]"]
+    np.testing.assert_allclose(df["crush [m]"], r.crush)
     r.plot()
 
 

@@ -242,3 +242,74 @@ def test_a_pole_far_off_scale_is_left_out_of_the_view():
     assert lo > -1e3 and "beyond the view" in ax.get_title()
     fig, axes = plotting.plot_bode(kelvin, degenerate)
     assert axes[0].get_xlim()[1] <= 1e4
+
+
+# ---------------------------------------------------------------------------
+# readable figures: legends beside the curves, views that fit the test
+
+def _overlaps(a, b):
+    return a.x0 < b.x1 and b.x0 < a.x1 and a.y0 < b.y1 and b.y0 < a.y1
+
+
+def _legend_clear_of_every_axes(fig):
+    """The figure's legends cover no axes' plotting area, and stay inside the saved figure."""
+    fig.canvas.draw()
+    legends = [ax.get_legend() for ax in fig.axes if ax.get_legend() is not None]
+    assert legends
+    for legend in legends:
+        box = legend.get_window_extent()
+        assert not any(_overlaps(box, ax.get_window_extent()) for ax in fig.axes)
+        assert box.x1 <= fig.bbox.x1 + 1 and box.y0 >= fig.bbox.y0 - 1
+
+
+def test_legends_stand_beside_the_curves(test_kin, comparison):
+    everything = [comparison, cc.TwoMass(m1=450, m2=900, k1=1.099e6, k2=6.93e5, c1=1.33e4,
+                                         c2=9.8e3)]
+    for fig, _ in (plotting.plot_kinematics(test_kin, comparison),
+                   plotting.plot_energy(test_kin, comparison),
+                   plotting.plot_energy_breakdown(comparison.best),
+                   plotting.plot_pole_zero(*everything),
+                   plotting.plot_bode(*everything)):
+        _legend_clear_of_every_axes(fig)
+        plt.close(fig)
+
+
+def test_in_given_axes_the_legend_stays_inside(test_kin):
+    fig, axes = plt.subplots(2, 1)
+    plotting.plot_kinematics(test_kin, signals=("velocity", "crush"), axes=axes)
+    fig.canvas.draw()
+    box = axes[0].get_legend().get_window_extent()
+    assert _overlaps(box, axes[0].get_window_extent())
+    plt.close(fig)
+
+
+def test_the_energy_legend_names_each_curve_once(test_kin, comparison):
+    fig, axes = plotting.plot_energy(test_kin, comparison["hybrid1"], comparison["kelvin"])
+    assert [t.get_text() for t in axes[0].get_legend().get_texts()] == [
+        "test", "hybrid1", "kelvin", "absorbed (solid)", "kinetic (dotted)"]
+    plt.close(fig)
+
+
+def test_the_view_fits_the_test_not_the_worst_model(test_kin):
+    spring = cc.fit("spring-mass", test_kin)       # 0.45 m RMSE: far off the test
+    fig, axes = plotting.plot_kinematics(test_kin, spring)
+    for ax, signal, factor in zip(axes, ("acceleration", "velocity", "crush"), (1 / G0, 1, 1)):
+        values = getattr(test_kin, signal) * factor
+        span = values.max() - values.min()
+        lo, hi = ax.get_ylim()
+        assert lo >= values.min() - 0.25 * span - 1e-9 and hi <= values.max() + 0.25 * span + 1e-9
+        assert lo < values.min() and hi > values.max()
+    assert axes[2].get_ylim()[1] < spring.response.max_crush       # the model leaves the view
+    _, axes = plotting.plot_kinematics(test_kin, spring, view="all")
+    assert axes[2].get_ylim()[1] > spring.response.max_crush
+    with pytest.raises(ValueError, match="view must be"):
+        plotting.plot_kinematics(test_kin, view="tight")
+    plt.close("all")
+
+
+def test_the_bode_plot_has_its_title(paper_hybrids):
+    fig, axes = plotting.plot_bode(*paper_hybrids)
+    assert axes[0].get_title() == "Bode plot: force → crush"
+    _, axes = plotting.plot_bode(*paper_hybrids, title=None)
+    assert axes[0].get_title() == ""
+    plt.close("all")

@@ -9,9 +9,11 @@ of a `_Problem`.
 """
 
 from dataclasses import dataclass, field
+from html import escape as _escape
 
 import numpy as np
 
+from ..kinematics import _html_table, _number, require_pandas
 from ..metrics import COMPARED, metric
 from ..sweep import model_metrics
 from .problem import _LOG_BOUNDS, _SIGNALS
@@ -89,6 +91,39 @@ def _contact_gof(kin, response, p):
     stop = kin.metrics.separation_time
     inside = kin.time <= (stop if np.isfinite(stop) else kin.time[-1])
     return _gof(kin.crush[inside], response.crush[inside], p)
+
+
+def bound_notes(names, theta, bounds, values):
+    """A note for each search variable that ended at (or next to) a bound of its search.
+
+    A variable at its bound means the data did not decide it: the fit ran
+    the model towards a limit (a stiffness to infinity, a permanent set to
+    zero, ...), and the value is the bound's, not an estimate.
+
+    Parameters
+    ----------
+    names : sequence of str
+        The fitted quantities, one per search variable.
+    theta : array_like
+        The search variables at the optimum.
+    bounds : (float, float)
+        The search's lower and upper bound, the same for every variable.
+    values : sequence of float
+        The fitted quantities' values, for the notes.
+
+    Returns
+    -------
+    list of str
+
+    Examples
+    --------
+    >>> bound_notes(["k", "c"], [2.0, 30.0], (-30.0, 30.0), [7.4, 1e13])
+    ['c ran to its search bound (1e+13)']
+    """
+    lo, hi = bounds
+    return [f"{name} ran to its search bound ({value:.3g})"
+            for name, q, value in zip(names, np.asarray(theta, float), values)
+            if q <= lo + 1e-6 or q >= hi - 1e-6]
 
 
 def _metric_errors(test_metrics, model_metrics):
@@ -224,6 +259,108 @@ class FitResult:
         lines += [f"note: {n}" for n in self.notes]
         return "\n".join(lines)
 
+    def __repr__(self):
+        units = {spec.name: spec.unit for spec in self.model.parameter_specs()}
+        parts = []
+        for k, v in self.parameters.items():
+            se = self.standard_errors.get(k)
+            unit = units.get(k, "")
+            parts.append(f"{k} = {v:.4g}" + ("" if se is None else f" ± {se:.2g}")
+                         + (f" {unit}" if unit else ""))
+        st = self.statistics
+        notes = f"; {len(self.notes)} note{'s' if len(self.notes) != 1 else ''}" if self.notes else ""
+        return (f"FitResult({self.model.name}: {', '.join(parts)}; crush RMSE "
+                f"{st.rmse * 1e3:.4g} mm, R² = {st.rsquare:.5f} over "
+                f"{self.window[0] * 1e3:.4g}–{self.window[1] * 1e3:.4g} ms{notes})")
+
+    def _repr_html_(self):
+        st = self.statistics
+        caption = (f"{self.model!r} fitted on {self.window[0] * 1e3:.4g}–{self.window[1] * 1e3:.4g} "
+                   f"ms: crush RMSE {st.rmse * 1e3:.4g} mm, R² = {st.rsquare:.5f}, n = {st.n}")
+        units = {spec.name: spec.unit for spec in self.model.parameter_specs()}
+        params = [(k, _number(v, 6), "fixed" if self.standard_errors.get(k) is None else
+                   _number(self.standard_errors[k], 3), units.get(k, ""))
+                  for k, v in self.parameters.items()]
+        rows = []
+        for key in COMPARED:
+            m, row = metric(key), self.metrics[key]
+            err = row["error_percent"]
+            rows.append((m.label, _number(row["test"], 4, m.factor), _number(row["model"], 4, m.factor),
+                         "—" if not np.isfinite(err) else f"{err:+.1f} %", m.display_unit))
+        notes = "".join(f"<p>Note: {_escape(n)}</p>" for n in self.notes)
+        return (_html_table(caption, ("parameter", "value", "standard error", "unit"), params)
+                + _html_table("Metrics", ("metric", "test", "model", "error", "unit"), rows) + notes)
+
+    def to_pandas(self, table="parameters"):
+        """One of the fit's tables as a `pandas.DataFrame` (SI units).
+
+        Parameters
+        ----------
+        table : {'parameters', 'metrics', 'statistics'}, optional
+            ``'parameters'``: value, standard error (NaN for a parameter the
+            test fixes, such as a mass), unit and whether it was fitted, by
+            parameter; ``'metrics'``: the compared metrics of test and model
+            and the model's error in percent of the test, by metric key;
+            ``'statistics'``: MATLAB's ``gof`` statistics of each signal over
+            the fitted window, and of the crush from impact to the test's
+            separation (``contact crush``), by signal.
+
+        Returns
+        -------
+        pandas.DataFrame
+
+        Raises
+        ------
+        ImportError
+            If pandas is not installed.
+        ValueError
+            For another `table`.
+
+        Examples
+        --------
+        >>> import crashctl as cc
+        >>> result = cc.fit("kelvin", cc.Kelvin(k=6e5, c=2e4, m=1500.0).crash(15.0))
+        >>> result.to_pandas()["value"].round().to_dict()
+        {'k': 600000.0, 'c': 20000.0, 'm': 1500.0}
+        >>> list(result.to_pandas("metrics").columns)
+        ['label', 'unit', 'test', 'model', 'error [%]']
+        """
+        if table not in ("parameters", "metrics", "statistics"):
+            raise ValueError(f"table must be 'parameters', 'metrics' or 'statistics', got {table!r}")
+        pandas = require_pandas("to_pandas")
+        if table == "parameters":
+            units = {spec.name: spec.unit for spec in self.model.parameter_specs()}
+            names = list(self.parameters)
+            se = [self.standard_errors.get(k) for k in names]
+            frame = pandas.DataFrame(
+                {"value": [float(self.parameters[k]) for k in names],
+                 "standard error": [np.nan if e is None else float(e) for e in se],
+                 "unit": [units.get(k, "") for k in names],
+                 "fitted": [e is not None for e in se]},
+                index=pandas.Index(names, name="parameter"))
+        elif table == "metrics":
+            frame = pandas.DataFrame(
+                {"label": [metric(k).label for k in COMPARED],
+                 "unit": [metric(k).unit for k in COMPARED],
+                 "test": [self.metrics[k]["test"] for k in COMPARED],
+                 "model": [self.metrics[k]["model"] for k in COMPARED],
+                 "error [%]": [self.metrics[k]["error_percent"] for k in COMPARED]},
+                index=pandas.Index(list(COMPARED), name="metric"))
+        else:
+            stats = dict(self.statistics_by_signal)
+            if self.contact_statistics is not None:
+                stats["contact crush"] = self.contact_statistics
+            units = {"crush": "m", "velocity": "m/s", "acceleration": "m/s²", "contact crush": "m"}
+            frame = pandas.DataFrame(
+                {"SSE": [g.sse for g in stats.values()],
+                 "R²": [g.rsquare for g in stats.values()],
+                 "adj. R²": [g.adjrsquare for g in stats.values()],
+                 "RMSE": [g.rmse for g in stats.values()],
+                 "unit": [units.get(k, "") for k in stats],
+                 "n": [g.n for g in stats.values()]},
+                index=pandas.Index(list(stats), name="signal"))
+        return frame
+
     def as_dict(self):
         """JSON-ready summary (SI units)."""
         return {"model": self.model.name, "parameters": dict(self.parameters),
@@ -234,6 +371,26 @@ class FitResult:
                 "metrics": {"test": {k: self.metrics[k]["test"] for k in COMPARED},
                             "model": {k: self.metrics[k]["model"] for k in COMPARED}},
                 "notes": list(self.notes)}
+
+
+def _identifiability(model, se):
+    """Standard errors and notes for a model whose response other parameter sets share.
+
+    Where another set of the same model gives the same response
+    (`CrashModel.equivalents`, e.g. the two-mass model's second set), the
+    test cannot tell the sets apart: the parameters that differ between them
+    get no standard error (NaN), and a note names the other set.
+    """
+    alternatives = [m for m in model.equivalents().values()
+                    if type(m) is type(model) and m != model]
+    if not alternatives:
+        return se, []
+    differ = {k for alt in alternatives for k, v in alt.parameters.items()
+              if not np.isclose(v, model.parameters[k], rtol=1e-6)}
+    se = {k: (np.nan if k in differ and v is not None else v) for k, v in se.items()}
+    return se, [f"not identified: {alt!r} gives the same response, so the test cannot tell it "
+                f"from the fitted set; {', '.join(sorted(differ))} have no standard errors"
+                for alt in alternatives]
 
 
 def _result(problem, theta, cost, normal, kin, seg, window, rule, weights, n_starts, iterations):
@@ -248,11 +405,11 @@ def _result(problem, theta, cost, normal, kin, seg, window, rule, weights, n_sta
     except np.linalg.LinAlgError:
         se_theta = np.full(p, np.nan)
     se = problem.standard_errors(params, se_theta)
-    notes = []
-    for j, name in enumerate(problem.names):
-        if theta[j] <= _LOG_BOUNDS[0] + 1e-6 or theta[j] >= _LOG_BOUNDS[1] - 1e-6:
-            notes.append(f"{name} ran to its search bound ({params.get(name, np.nan):.3g})")
+    notes = bound_notes(problem.names, theta, _LOG_BOUNDS,
+                        [params.get(name, np.nan) for name in problem.names])
     notes += model.fit_notes()
+    se, unidentified = _identifiability(model, se)
+    notes += unidentified
 
     response = model.crash(problem.v0, t=kin.time)
     inside = (kin.time >= seg.time[0]) & (kin.time <= seg.time[-1])

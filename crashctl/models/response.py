@@ -197,6 +197,31 @@ class CrashResponse(Kinematics):
         """Total energy dissipated in the dampers so far [J] (zeros for a spring-mass model)."""
         return sum(self._energies[1].values(), np.zeros_like(self.time))
 
+    def columns(self):
+        """The samples as named columns with their units, then the energies [J].
+
+        `Kinematics.columns` (time, crush, velocity, acceleration and any
+        further outputs), then the kinetic energy, the energy stored in each
+        spring and the energy dissipated so far in each damper; ``to_pandas``
+        makes a DataFrame of them.
+
+        Returns
+        -------
+        dict of str to ndarray
+
+        Examples
+        --------
+        >>> import crashctl as cc
+        >>> r = cc.Kelvin(k=4e5, c=2e4, m=1500.0).crash(15.0)
+        >>> list(r.columns())[4:]
+        ['kinetic energy [J]', 'spring k energy [J]', 'damper c energy [J]']
+        """
+        out = super().columns()
+        out["kinetic energy [J]"] = self.kinetic_energy
+        out.update({f"spring {k} energy [J]": v for k, v in self.spring_energy.items()})
+        out.update({f"damper {k} energy [J]": v for k, v in self.damper_energy.items()})
+        return out
+
     def energies(self):
         """All energy histories [J] as a dict (kinetic, stored and dissipated per element)."""
         out = {"kinetic": self.kinetic_energy, "absorbed": self.absorbed_energy}

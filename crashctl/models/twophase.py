@@ -391,6 +391,31 @@ class TwoPhaseResponse(Kinematics):
         """Energy dissipated in the dampers, plus the plastic work at the switch [J]."""
         return self._energies[1]
 
+    def columns(self):
+        """The samples as named columns with their units, then the energies [J].
+
+        `Kinematics.columns` (time, crush, velocity, acceleration and any
+        further outputs), then the kinetic, stored and dissipated energy
+        (the plastic work at the switch included); ``to_pandas`` makes a
+        DataFrame of them.
+
+        Returns
+        -------
+        dict of str to ndarray
+
+        Examples
+        --------
+        >>> import crashctl as cc
+        >>> r = cc.TwoPhase(cc.Kelvin(k=4e5, c=2.5e4, m=1500.0), k_u=2e6).crash(15.0)
+        >>> list(r.columns())[4:]
+        ['kinetic energy [J]', 'stored energy [J]', 'dissipated energy [J]']
+        """
+        out = super().columns()
+        out["kinetic energy [J]"] = self.kinetic_energy
+        out["stored energy [J]"] = self.stored_energy
+        out["dissipated energy [J]"] = self.dissipated_energy
+        return out
+
     @property
     def returned_energy(self):
         """Energy given back by the unloading spring, ½ k_u (C − x_p)² = ½ m v′² [J].
