@@ -37,9 +37,11 @@ def test_recovers_known_parameters_without_noise(name, record):
     data = truth.crash(CASE_V0) if record == "default grid" else synthetic(truth)
     result = cc.fit(name, data)
     assert type(result.model) is type(truth)
-    fitted = result.model.parameters
-    for key, value in truth.parameters.items():
-        assert fitted[key] == pytest.approx(value, rel=1e-6), key
+    # where several parameter sets share the response (two-mass), the truth is one of them
+    same = [m for m in result.model.equivalents().values() if type(m) is type(truth)]
+    candidates = same or [result.model]
+    assert any(all(m.parameters[k] == pytest.approx(v, rel=1e-6) for k, v in truth.parameters.items())
+               for m in candidates), (result.model, candidates)
     assert result.statistics.rmse < 1e-8
 
 
@@ -317,3 +319,15 @@ def test_library_messages_name_no_command_line_flags():
         with pytest.raises(cc.FitError) as info:
             call()
         assert "--" not in str(info.value)
+
+
+def test_a_response_shared_by_two_parameter_sets_is_reported_as_not_identified():
+    truth = example("two-mass")
+    result = cc.fit("two-mass", truth.crash(CASE_V0))
+    notes = [n for n in result.notes if n.startswith("not identified")]
+    assert len(notes) == 1
+    assert all(np.isnan(result.standard_errors[k]) for k in ("k1", "k2", "c1", "c2"))
+    other = [m for m in result.model.equivalents().values() if m != result.model][0]
+    np.testing.assert_allclose(other.crash(CASE_V0, t=result.response.time).crush,
+                               result.response.crush, rtol=1e-9, atol=1e-12)
+

@@ -186,3 +186,15 @@ def test_burgers_says_when_it_is_at_a_limit():
     assert any("Maxwell limit" in n for n in stiff_kelvin.fit_notes())
     assert cc.Burgers(k1=1e6, c1=6e4, k2=5e5, c2=4e4, m=1500.0).fit_notes() == []
     assert locked.hybrid2_limit() == cc.Hybrid2(k1=5e5, k2=1e6, c=4e4, m=1500.0)
+
+
+@pytest.mark.parametrize("cls", [cc.Hybrid1, cc.Hybrid2])
+def test_hybrid_notes_name_the_right_limit(cls):
+    m = 1500.0
+    maxwell_like = cc.Hybrid1(k1=1.0, k2=1e6, c=6e4, m=m)
+    kelvin_like = cc.Hybrid1(k1=4e5, k2=1e11, c=2e4, m=m)
+    plain = cc.Hybrid1(k1=1.2e5, k2=1.4e6, c=3.5e4, m=m)
+    as_cls = {h: h.equivalents()[cls.name] for h in (maxwell_like, kelvin_like, plain)}
+    assert any("Maxwell model" in n for n in as_cls[maxwell_like].fit_notes())
+    assert any("Kelvin model" in n for n in as_cls[kelvin_like].fit_notes())
+    assert as_cls[plain].fit_notes() == []

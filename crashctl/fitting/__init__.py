@@ -18,6 +18,7 @@ module          what it holds
 ``result``      `GoodnessOfFit`, `goodness_of_fit`, `FitResult`
 ``compare``     `compare`, `Comparison`, `DEFAULT_MODELS`
 ``two_phase``   `fit_two_phase`: a loading law, then its unloading law
+``speeds``      `fit_speeds`: one model across impact speeds
 ==============  ============================================================
 
 A linear model's fit is a grid of starts about the test's own scales, a few
@@ -35,15 +36,17 @@ import numpy as np
 from ..errors import FitError, ModelError
 from ..models import TwoPhase
 from ..models.registry import resolve, spec_name
-from .compare import DEFAULT_MODELS, Comparison, compare
+from .compare import DEFAULT_MODELS, Comparison, FitFailure, compare
 from .optimiser import _levenberg_marquardt
 from .problem import _Problem, as_kinematics, fit_window, objective_weights
 from .result import FitResult, GoodnessOfFit, _result, goodness_of_fit
 from .starts import _candidates, _pick_starts
+from .speeds import CrossValidation, LawFit, SpeedFit, SpeedPrediction, fit_speeds
 from .two_phase import fit_two_phase
 
 __all__ = ["fit", "fit_two_phase", "model_name", "compare", "DEFAULT_MODELS", "FitResult",
-           "Comparison", "GoodnessOfFit", "goodness_of_fit"]
+           "Comparison", "FitFailure", "GoodnessOfFit", "goodness_of_fit", "fit_speeds", "SpeedFit", "LawFit",
+           "SpeedPrediction", "CrossValidation"]
 
 #: the options of `fit` and their defaults
 _OPTIONS = {"window": "end", "objective": "crush", "weights": None, "initial": None,
@@ -253,7 +256,7 @@ def _fit_linear(cls, data, *, window, objective, weights, initial, mass, v0, mas
     best = int(np.argmin(np.where(np.isfinite(cost), cost, np.inf)))
     theta, cost, normal = theta[best:best + 1], cost[best:best + 1], normal[best:best + 1]
     if not np.isfinite(cost[0]):
-        raise RuntimeError(f"fitting {cls.__name__} failed: no finite cost from {len(starts)} starting "
+        raise FitError(f"fitting {cls.__name__} failed: no finite cost from {len(starts)} starting "
                            f"points picked among {len(candidates)} (window {start:.4f}–{stop:.4f} s, "
                            f"objective {weights})")
     return _result(problem, theta[0], cost[0], normal[0], kin, seg, (start, stop), rule, weights,

@@ -61,8 +61,6 @@ def fit_two_phase(loading, data, *, mass=None, v0=None, initial=None, prepare=Tr
     >>> result.name
     'kelvin+unloading'
     """
-    from scipy.optimize import least_squares
-
     # the package's `fit`, defined once this module is imported
     from . import fit
 
@@ -71,11 +69,65 @@ def fit_two_phase(loading, data, *, mass=None, v0=None, initial=None, prepare=Tr
     tm_test, sep_test = kin.metrics.time_of_max_crush, kin.metrics.separation_time
     if not (np.isfinite(tm_test) and np.isfinite(sep_test)):
         raise FitError("a two-phase fit needs a test that stops and separates in its record "
-                       f"(t_m = {tm_test}, separation = {sep_test})")
+                       f"(t_m = {1e3 * tm_test:.4g} ms, separation = {1e3 * sep_test:.4g} ms)")
     stage1 = fit(cls, kin, window="tm", objective="kinematics", mass=mass, v0=v0, initial=initial)
     law = stage1.model
     v0 = stage1.test.v0 if v0 is None else float(v0)
     seg = kin.window(tm_test, sep_test)
+    # where several loading laws share the loading response, the unloading tells them apart
+    laws = [law] + [other for other in law.equivalents().values()
+                    if type(other) is type(law) and other != law]
+    fits = [_fit_unloading(other, kin, seg, v0) for other in laws]
+    pick = min(range(len(fits)), key=lambda i: fits[i][0].cost)
+    law = laws[pick]
+    best, unloading, d, stored, starts = fits[pick]
+    k_u, x_p = unloading(best.x)
+    model = TwoPhase(law, k_u=k_u, x_p=x_p)
+    response = model.crash(v0, t=kin.time)
+    contact = kin.time <= sep_test
+    n_par = stage1.statistics.p + 2
+    stats = {s: _gof(getattr(kin, s)[contact], getattr(response, s)[contact], n_par)
+             for s in _SIGNALS}
+    # standard errors of the unloading law from the Jacobian of its own stage
+    J = best.jac
+    try:
+        cov = np.linalg.inv(J.T @ J) * (2 * best.cost / max(J.shape[0] - 2, 1))
+        dq = np.sqrt(np.clip(np.diag(cov), 0, None))
+    except np.linalg.LinAlgError:
+        dq = np.full(2, np.nan)
+    eps = 1e-6
+    grad = [np.array(unloading(best.x + eps * e)) - np.array(unloading(best.x - eps * e))
+            for e in np.eye(2)]
+    se_unl = np.sqrt(sum((g / (2 * eps) * dqi) ** 2 for g, dqi in zip(grad, dq)))
+    params = {**law.parameters, "k_u": float(k_u), "x_p": float(x_p)}
+    se = {**stage1.standard_errors, "k_u": float(se_unl[0]), "x_p": float(se_unl[1])}
+    model_m = response.metrics
+    metrics = _metric_errors(kin.metrics, {k: getattr(model_m, k) for k in COMPARED})
+    notes = [n for n in stage1.notes if not n.startswith("not identified")]
+    if len(laws) > 1:
+        notes.append(f"{len(laws)} loading laws give the same loading response; the unloading "
+                     f"phase fits {law!r} best")
+    notes.append(f"loading law fitted on 0–{tm_test:.4f} s (crush and velocity), unloading on "
+                 f"{tm_test:.4f}–{sep_test:.4f} s; x_p = {x_p:.4g} m, returned energy "
+                 f"{0.5 * k_u * (d - x_p) ** 2 / stored:.3f} of the energy stored at maximum crush")
+    return FitResult(model=model, parameters=params, standard_errors=se, statistics=stats["crush"],
+                     statistics_by_signal=stats, window=(0.0, float(sep_test)), window_rule="two-phase",
+                     objective={"crush": 1.0, "velocity": 1.0}, coefficients=stage1.coefficients,
+                     equivalents=stage1.equivalents, constraints=stage1.constraints,
+                     notes=tuple(notes), response=response, test=kin, metrics=metrics,
+                     starts=stage1.starts + len(starts), iterations=stage1.iterations + best.nfev,
+                     contact_statistics=stats["crush"])
+
+
+def _fit_unloading(law, kin, seg, v0):
+    """The unloading law (k_u, x_p) of loading law `law` fitted to the test's unloading phase.
+
+    Returns the least-squares solution, the map from its variables to
+    (k_u, x_p), the unloading element's deflection and stored energy at the
+    switch, and the starts tried.
+    """
+    from scipy.optimize import least_squares
+
     sx = max(np.sqrt(np.mean(seg.crush ** 2)), 1e-12)
     sv = max(np.sqrt(np.mean(seg.velocity ** 2)), 1e-12)
     m = law.total_mass
@@ -109,36 +161,4 @@ def fit_two_phase(loading, data, *, mass=None, v0=None, initial=None, prepare=Tr
     best = min((least_squares(residuals, q0, bounds=([-12.0, -12.0], [12.0, 12.0]), xtol=1e-12,
                               ftol=1e-12, gtol=1e-12) for q0 in starts),
                key=lambda sol: sol.cost)
-    k_u, x_p = unloading(best.x)
-    model = TwoPhase(law, k_u=k_u, x_p=x_p)
-    response = model.crash(v0, t=kin.time)
-    contact = kin.time <= sep_test
-    n_par = stage1.statistics.p + 2
-    stats = {s: _gof(getattr(kin, s)[contact], getattr(response, s)[contact], n_par)
-             for s in _SIGNALS}
-    # standard errors of the unloading law from the Jacobian of its own stage
-    J = best.jac
-    try:
-        cov = np.linalg.inv(J.T @ J) * (2 * best.cost / max(J.shape[0] - 2, 1))
-        dq = np.sqrt(np.clip(np.diag(cov), 0, None))
-    except np.linalg.LinAlgError:
-        dq = np.full(2, np.nan)
-    eps = 1e-6
-    grad = [np.array(unloading(best.x + eps * e)) - np.array(unloading(best.x - eps * e))
-            for e in np.eye(2)]
-    se_unl = np.sqrt(sum((g / (2 * eps) * dqi) ** 2 for g, dqi in zip(grad, dq)))
-    params = {**law.parameters, "k_u": float(k_u), "x_p": float(x_p)}
-    se = {**stage1.standard_errors, "k_u": float(se_unl[0]), "x_p": float(se_unl[1])}
-    model_m = response.metrics
-    metrics = _metric_errors(kin.metrics, {k: getattr(model_m, k) for k in COMPARED})
-    notes = list(stage1.notes)
-    notes.append(f"loading law fitted on 0–{tm_test:.4f} s (crush and velocity), unloading on "
-                 f"{tm_test:.4f}–{sep_test:.4f} s; x_p = {x_p:.4g} m, returned energy "
-                 f"{0.5 * k_u * (d - x_p) ** 2 / stored:.3f} of the energy stored at maximum crush")
-    return FitResult(model=model, parameters=params, standard_errors=se, statistics=stats["crush"],
-                     statistics_by_signal=stats, window=(0.0, float(sep_test)), window_rule="two-phase",
-                     objective={"crush": 1.0, "velocity": 1.0}, coefficients=stage1.coefficients,
-                     equivalents=stage1.equivalents, constraints=stage1.constraints,
-                     notes=tuple(notes), response=response, test=kin, metrics=metrics,
-                     starts=stage1.starts + len(starts), iterations=stage1.iterations + best.nfev,
-                     contact_statistics=stats["crush"])
+    return best, unloading, d, stored, starts

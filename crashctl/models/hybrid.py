@@ -18,6 +18,7 @@ import numpy as np
 from .._validation import positive_scalar
 from ..errors import ModelError
 from .base import CrashModel, parameter, single_mass_system, zeros
+from .events import exact_metrics
 
 __all__ = ["Hybrid1", "Hybrid2"]
 
@@ -39,16 +40,23 @@ class _Hybrid(CrashModel):
         return {self.name: self, other.name: other}
 
     def fit_notes(self):
-        """Say when the hybrid is close to a two-element model (judged in hybrid-1 terms)."""
+        """Say when the hybrid is close to a two-element model.
+
+        Judged against the crash's own rate, π/2 over the time of maximum
+        crush: √(k1/m) would vanish as k1 → 0 and call a Maxwell limit a
+        Kelvin one.
+        """
         h1 = self.equivalents()["hybrid1"]
-        if h1.k2 / h1.c > 1e2 * np.sqrt(h1.k1 / h1.m):
-            # the arm's relaxation is much faster than the structure's motion: a damper
-            return [f"k2/c = {h1.k2 / h1.c:.3g} 1/s is fast against the structure "
-                    f"(√(k1/m) = {np.sqrt(h1.k1 / h1.m):.3g} 1/s): the Maxwell arm acts as a plain "
-                    "damper and the hybrid degenerates to a Kelvin model (k1, c)"]
-        if h1.k1 < 1e-3 * h1.k2:
-            return [f"k1 → 0 (k1/k2 = {h1.k1 / h1.k2:.2g} in hybrid 1): the hybrid degenerates to a "
-                    "Maxwell model (k2, c)"]
+        t_m = exact_metrics(h1, 1.0)
+        t_m = np.nan if t_m is None else t_m["time_of_max_crush"]
+        rate = np.pi / (2 * t_m) if np.isfinite(t_m) else np.sqrt((h1.k1 + h1.k2) / h1.m)
+        if h1.k2 > 1e2 * rate * h1.c:
+            # the arm relaxes much faster than the crash moves: a plain damper
+            return [self._kelvin_note(rate)]
+        if h1.k1 < 1e-3 * min(h1.k2, rate * h1.c):
+            return [f"k1 → 0 (k1/k2 = {self.k1 / self.k2:.2g}): the spring k1 carries almost "
+                    "nothing against the damper and the hybrid degenerates to a Maxwell model "
+                    "(k2, c)"]
         return []
 
     @staticmethod
@@ -257,6 +265,11 @@ class Hybrid1(_Hybrid):
         k2 = m * (u - v / t)
         return cls(k1=k1, k2=k2, c=k2 / -t, m=m)
 
+    def _kelvin_note(self, rate):
+        return (f"k2/c = {self.k2 / self.c:.3g} 1/s is fast against the crash ({rate:.3g} 1/s, "
+                "π/2 over the time of maximum crush): the Maxwell arm k2 — c acts as a plain "
+                "damper and the hybrid degenerates to a Kelvin model (k1, c)")
+
     def equivalent(self):
         """The dynamically equivalent `Hybrid2` (same transfer function), (7)–(9)."""
         return Hybrid2.from_coefficients(*self.coefficients, m=self.m)
@@ -335,6 +348,11 @@ class Hybrid2(_Hybrid):
         k2 = u * m
         c = k2 / (v / u - t)
         return cls(k1=-v / u * c, k2=k2, c=c, m=m)
+
+    def _kelvin_note(self, rate):
+        return (f"(k1 + k2)/c = {(self.k1 + self.k2) / self.c:.3g} 1/s is fast against the crash "
+                f"({rate:.3g} 1/s, π/2 over the time of maximum crush): the series spring k2 "
+                "hardly deflects and the hybrid degenerates to a Kelvin model (k1, c)")
 
     def equivalent(self):
         """The dynamically equivalent `Hybrid1` (same transfer function), (7)–(9)."""

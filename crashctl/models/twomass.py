@@ -127,6 +127,51 @@ class TwoMass(CrashModel):
         """
         return tuple(float(a) for a in self.characteristic_polynomial()[1:])
 
+    def equivalents(self):
+        """Every two-mass model with these masses and the same response, by name.
+
+        The measured crush x2 fixes five coefficients, (c1 + c2)/m1 + c2/m2,
+        (k1 + k2)/m1 + k2/m2, c1 c2/(m1 m2), (k1 c2 + k2 c1)/(m1 m2) and
+        k1 k2/(m1 m2); for given masses c2 and k2 each solve a quadratic, so
+        up to two physical parameter sets share one response, and no crash
+        test of m2 alone tells them apart.
+
+        Returns
+        -------
+        dict
+            ``{"two-mass": self}``, and ``"two-mass (alternative)"`` where a
+            second positive set exists.
+
+        Examples
+        --------
+        >>> tm = TwoMass(m1=450, m2=900, k1=1.099e6, k2=6.93e5, c1=1.33e4, c2=9.8e3)
+        >>> alt = tm.equivalents()["two-mass (alternative)"]
+        >>> round(alt.k1), round(alt.c1)
+        (1039500, 14700)
+        """
+        m1, m2 = self.m1, self.m2
+        mm, r = m1 * m2, 1.0 + m1 / m2
+        a1 = (self.c1 + self.c2) / m1 + self.c2 / m2
+        a2 = (self.k1 + self.k2) / m1 + self.k2 / m2
+        cc, kk = self.c1 * self.c2, self.k1 * self.k2
+        b3 = self.k1 * self.c2 + self.k2 * self.c1
+        found = {self.name: self}
+        for c2 in np.roots([r, -m1 * a1, cc]):
+            for k2 in np.roots([r, -m1 * a2, kk]):
+                c1, k1 = m1 * a1 - r * c2, m1 * a2 - r * k2
+                values = np.array([k1, k2, c1, c2])
+                if np.iscomplexobj(values) and np.abs(values.imag).max() > 1e-9 * np.abs(values).max():
+                    continue
+                k1, k2, c1, c2 = values.real
+                if min(k1, k2, c1, c2) <= 0 or abs(k1 * c2 + k2 * c1 - b3) > 1e-9 * b3:
+                    continue
+                same = np.allclose([k1, k2, c1, c2], [self.k1, self.k2, self.c1, self.c2],
+                                   rtol=1e-9)
+                if not same:
+                    found[f"{self.name} (alternative)"] = TwoMass(m1=m1, m2=m2, k1=k1, k2=k2,
+                                                                  c1=c1, c2=c2)
+        return found
+
     def tf(self):
         """2×2 transfer function from the forces on m1, m2 [N] to crushes x1, x2 [m]."""
         m1, m2, k1, k2, c1, c2 = self.m1, self.m2, self.k1, self.k2, self.c1, self.c2
