@@ -6,11 +6,16 @@ frontal rigid-barrier test at 57.09 km/h, test weight 1719 kg, sampled at
 included: the rear-seat crossmember X accelerometers 093 (left), 094 (right)
 and their redundant twins 099, 100, and the engine-top X accelerometer 095.
 NHTSA data is U.S. government work. See ``README.md`` in `path()`.
+
+``camry_xv50``: two frontal rigid-barrier tests of one Toyota Camry body
+generation, NHTSA 9692 at 39.6 km/h and 8545 at 56.71 km/h (`camry_9692`,
+`camry_8545`), for models across impact speeds; see `crashctl.datasets.camry`.
 """
 
 from ..io import builtin, read_nhtsa
+from .camry import camry_8545, camry_9692
 
-__all__ = ["path", "nhtsa_10146"]
+__all__ = ["path", "nhtsa_10146", "camry_9692", "camry_8545"]
 
 
 def path():
