@@ -343,3 +343,18 @@ def test_camry_pair_joint_fit():
     assert fit.statistics.sse < constant.statistics.sse
     cv = fit.cross_validate()
     assert {r["test"] for r in cv.rows} == {"9692", "8545"}
+
+
+def test_the_readme_camry_leave_one_out_figures():
+    # README "Across impact speeds": hybrid 1 fitted at one speed, predicting the other
+    fit = fit_speeds("hybrid1", [camry_9692(), camry_8545()], labels=["9692", "8545"])
+    table = fit.cross_validate().to_pandas()
+    err = table["error_percent"]
+    assert err[("8545", "max_crush")] == pytest.approx(-0.5, abs=0.1)
+    assert err[("8545", "time_of_max_crush")] == pytest.approx(12.0, abs=0.5)
+    assert err[("8545", "rebound_velocity")] == pytest.approx(-102.5, abs=1.0)
+    assert err[("9692", "max_crush")] == pytest.approx(-1.8, abs=0.1)
+    assert err[("9692", "time_of_max_crush")] == pytest.approx(21.0, abs=0.5)
+    assert err[("8545", "peak_deceleration")] == pytest.approx(-33.4, abs=0.5)
+    # with two tests leaving one out leaves one: the prediction is the speed-independent one
+    assert (table["predicted"] == table["baseline"]).all()
