@@ -6,25 +6,78 @@ model registered in `crashctl.MODELS`) built as python-control transfer
 functions and state-space systems from their physical parameters, with exact
 crash responses, metrics and energies; readers of crash-test data, fitting,
 sweeps and batch work on top.
+
+The names below are imported when first used (PEP 562), so that
+``import crashctl`` — and the ``crashctl`` command's start — does not pay
+for python-control, SciPy, matplotlib and numba before they are needed.
 """
 
-from . import datasets, models
-from .batch import BatchResult, fit_many
-from .errors import CrashctlError, CrashDataError, FitError, ModelError
-from .filters import cfc_filter, cfc_magnitude
-from .fitting import Comparison, FitResult, GoodnessOfFit, compare, fit
-from .kinematics import Kinematics
-from .metrics import CrashMetrics, crash_metrics
-from .models import *  # noqa: F403  (the protocol, the registry, every registered model)
-from .pulse import ChannelInfo, Pulse
-from .io import read_csv, read_mme, read_nhtsa, write_mme
-from .sweep import SweepResult, sweep
-from .units import G0, g_to_ms2, kmh, ms2_to_g, to_kmh
+import importlib
+import importlib.util
+import sys
+import types
 
 __version__ = "0.1.0"
 
-__all__ = ["datasets", "models", "BatchResult", "fit_many", "CrashctlError", "CrashDataError",
-           "FitError", "ModelError", "cfc_filter", "cfc_magnitude", "Comparison", "FitResult",
-           "GoodnessOfFit", "compare", "fit", "Kinematics", "CrashMetrics", "crash_metrics",
-           *models.__all__, "ChannelInfo", "Pulse", "read_csv", "read_mme", "read_nhtsa",
-           "write_mme", "SweepResult", "sweep", "G0", "g_to_ms2", "kmh", "ms2_to_g", "to_kmh"]
+#: public name -> the submodule that defines it
+_EXPORTS = {
+    "BatchResult": "batch", "fit_many": "batch",
+    "CrashctlError": "errors", "CrashDataError": "errors", "FitError": "errors",
+    "ModelError": "errors",
+    "cfc_filter": "filters", "cfc_magnitude": "filters",
+    "Comparison": "fitting", "FitResult": "fitting", "GoodnessOfFit": "fitting",
+    "compare": "fitting", "fit": "fitting",
+    "Kinematics": "kinematics",
+    "CrashMetrics": "metrics", "crash_metrics": "metrics",
+    "ChannelInfo": "pulse", "Pulse": "pulse",
+    "read_csv": "io", "read_mme": "io", "read_nhtsa": "io", "write_mme": "io",
+    "SweepResult": "sweep", "sweep": "sweep",
+    "G0": "units", "g_to_ms2": "units", "kmh": "units", "ms2_to_g": "units", "to_kmh": "units",
+}
+#: the names before and after the models' (the protocol, the registry, every registered model)
+_BEFORE_MODELS = ["datasets", "models", "BatchResult", "fit_many", "CrashctlError",
+                  "CrashDataError", "FitError", "ModelError", "cfc_filter", "cfc_magnitude",
+                  "Comparison", "FitResult", "GoodnessOfFit", "compare", "fit", "Kinematics",
+                  "CrashMetrics", "crash_metrics"]
+_AFTER_MODELS = ["ChannelInfo", "Pulse", "read_csv", "read_mme", "read_nhtsa", "write_mme",
+                 "SweepResult", "sweep", "G0", "g_to_ms2", "kmh", "ms2_to_g", "to_kmh"]
+
+
+class _Package(types.ModuleType):
+    """The package module: a submodule named like a function keeps that name for the function."""
+
+    def __setattr__(self, name, value):
+        # Importing crashctl.sweep binds the module to the name 'sweep' here, where the
+        # function sweep belongs (as `from .sweep import sweep` left it before).
+        if isinstance(value, types.ModuleType) and _EXPORTS.get(name) == name:
+            return
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package
+
+
+def _submodule(name):
+    return importlib.import_module(f"{__name__}.{name}")
+
+
+def __getattr__(name):
+    if name == "__all__":
+        value = [*_BEFORE_MODELS, *_submodule("models").__all__, *_AFTER_MODELS]
+    elif name in _EXPORTS:
+        value = getattr(_submodule(_EXPORTS[name]), name)
+    elif name.startswith("__"):
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    elif importlib.util.find_spec(f"{__name__}.{name}") is not None:
+        return _submodule(name)
+    else:
+        models = _submodule("models")
+        if name not in models.__all__:
+            raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+        value = getattr(models, name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__getattr__("__all__")))

@@ -8,11 +8,14 @@ Subcommands (``crashctl SUBCOMMAND --help`` for each):
 ``fit [FILE] --model NAME``
     Fit one model; print its parameters, statistics and metrics (``--json``).
 ``batch FOLDER ... --model NAME``
-    Fit one model to every test in folders, in parallel, into a CSV table.
+    Fit one model to every test in folders (or listed in a manifest), in
+    parallel, into a CSV table.
 ``simulate MODEL --PARAMETER VALUE ... --v0 ...``
     Kinematics and metrics of a model with given parameters (each model
-    takes its own, ``crashctl simulate --help`` lists them) or, for a model
-    that offers them, characteristic coefficients.
+    takes its own, ``crashctl simulate --help`` lists them; a two-phase
+    model ``NAME+unloading`` also ``--k_u`` and/or ``--x_p``) or, for a
+    model that offers them, characteristic coefficients; or of a fitted
+    model, ``--from results.json``.
 ``convert MODEL --PARAMETER VALUE ...``
     The dynamically equivalent model of a model that has one (the seed
     paper's two hybrids, by its (7)–(9)).
@@ -30,20 +33,34 @@ told from the extension and, where that is ambiguous, the content. The word
 ``builtin`` (also the default when FILE is omitted) is NHTSA test 10146
 shipped with crashctl.
 
-Units are explicit: speeds take a unit suffix (``57.09kmh``, ``15.86m/s``)
-and are m/s without one; masses are kg (``1719``, ``1.719t``); stiffnesses
-N/m (``kN/m`` allowed), damping N·s/m (``Ns/m``, ``kNs/m``), times s (``ms``).
+Units are explicit: speeds and masses always take a unit (``57.09kmh``,
+``15.86m/s``, ``35mph``; ``1719kg``, ``1.719t``, ``3790lb``), and so do
+times (``--window 0,150ms``, ``--duration 200ms``); a bare number there is
+an error that names the units. Stiffnesses are N/m (``kN/m`` allowed) and
+damping N·s/m (``Ns/m``, ``kNs/m``) without a unit.
+
+Outputs are written whole or not at all (`crashctl.io.atomic`). An output
+file that exists is replaced only with ``--force``, an input never; a report
+replaces an earlier crashctl report, and goes into any other folder only
+with ``--force`` (keeping the files there).
 
 Errors a user can act on (a missing file, a wrong format, an impossible
 parameter, an unknown option) print one line ``crashctl: error: ...`` on
 stderr and exit with status 2. Anything else is a bug and shows its traceback.
+
+Building the parser and ``crashctl --help`` import none of the numerical
+modules (python-control, SciPy, matplotlib, numba, the models): each
+command's options are added when that command is parsed, and each command
+imports what it needs when it runs.
 """
 
 import argparse
 import contextlib
 import inspect
 import json
+import math
 import os
+import re
 import shlex
 import sys
 import warnings
@@ -52,18 +69,27 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .defaults import CFC
+from .defaults import CFC, MAX_SAMPLES, RESPONSE_SAMPLES
 from .errors import CrashctlError, CrashDataError
-from .io import BUILTIN, atomic, prepare_test, read_test
-from .metrics import COMPARED, METRICS, crash_metrics
-from .models import MODELS, ROLES, CrashModel, get_model
-from .models.registry import TWO_PHASE_SUFFIX, spec_name
 from .units import parse_quantity, to_kmh
 
 __all__ = ["main", "build_parser", "read_test", "prepare_test"]
 
 #: default model of ``fit`` and ``batch``
 _DEFAULT_FIT_MODEL = "hybrid1"
+#: the SAE J211-1 channel frequency classes
+_CFC_CLASSES = (60, 180, 600, 1000)
+#: seconds numba takes to compile one of crashctl's kernels, roughly (for the notice)
+_COMPILE_SECONDS_PER_KERNEL = 0.75
+
+
+def __getattr__(name):
+    # the readers are the command's, but importing them costs what --help must not
+    if name in ("read_test", "prepare_test"):
+        from . import io
+
+        return getattr(io, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 class _UsageError(Exception):
@@ -71,19 +97,44 @@ class _UsageError(Exception):
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse, but an error is one line ``crashctl: error: ...`` (exit status 2)."""
+    """argparse, but an error is one line ``crashctl: error: ...`` (exit status 2).
+
+    A command's parser may add its arguments only when it is used
+    (`populate`), so that building the whole parser stays cheap.
+    """
+
+    def __init__(self, *args, populate=None, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._populate = populate
+
+    def populate(self):
+        """Add the arguments of this command now, once."""
+        if self._populate is not None:
+            populate, self._populate = self._populate, None
+            populate(self)
+        return self
 
     def error(self, message):
         raise _UsageError(message)
 
 
+class _Commands(argparse._SubParsersAction):
+    """Subcommands whose arguments are added when the command is chosen."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        chosen = self._name_parser_map.get(values[0])
+        if chosen is not None:
+            chosen.populate()
+        super().__call__(parser, namespace, values, option_string)
+
+
 # ---------------------------------------------------------------------------
 # argument types (units are explicit)
 
-def _quantity(quantity, unit, positive=True):
+def _quantity(quantity, positive=True):
     def parse(text):
         try:
-            value = parse_quantity(text, quantity, unit)
+            value = parse_quantity(text, quantity)
         except ValueError as exc:
             raise argparse.ArgumentTypeError(str(exc)) from None
         if positive and not value > 0:
@@ -93,9 +144,9 @@ def _quantity(quantity, unit, positive=True):
     return parse
 
 
-_speed = _quantity("speed", "m/s")
-_mass = _quantity("mass", "kg")
-_duration = _quantity("time", "s")
+_speed = _quantity("speed")
+_mass = _quantity("mass")
+_duration = _quantity("time")
 
 
 def _coefficient(text):
@@ -109,45 +160,70 @@ def _coefficient(text):
 
 
 def _cfc(text):
-    if str(text).strip().lower() in ("none", "off", "0"):
+    if str(text).strip().lower() in ("none", "off"):
         return None
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"a CFC class is a number (60, 180, ...) or 'none', "
+        value = None
+    if value not in _CFC_CLASSES:
+        raise argparse.ArgumentTypeError(
+            f"a CFC class is one of the SAE J211 classes "
+            f"{', '.join(str(c) for c in _CFC_CLASSES)}, or 'none' not to filter; got {text!r}")
+    return float(value)
+
+
+def _samples(text):
+    try:
+        n = int(str(text).strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"a number of samples is a whole number (at least 3), "
                                          f"got {text!r}") from None
-    if not (np.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"a CFC class must be positive, got {text!r}")
-    return value
+    if n < 3:
+        raise argparse.ArgumentTypeError(f"a number of samples must be at least 3, got {text!r}")
+    return n
+
+
+def _workers(text):
+    try:
+        n = int(str(text).strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"a number of worker processes is a whole number, "
+                                         f"got {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {text!r}")
+    return n
+
+
+_NUMBER = re.compile(r"^\s*[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
 
 
 def _window(text):
     text = str(text).strip()
     if text in ("end", "separation", "tm"):
         return text
-    parts = text.split(",")
+    parts = [p.strip() for p in text.split(",")]
     if len(parts) != 2:
         raise argparse.ArgumentTypeError(f"a window is 'end', 'separation', 'tm' or START,STOP "
-                                         f"(seconds, or with a unit: 0,150ms), got {text!r}")
+                                         f"with a unit (0,150ms or 0.01s,0.15s), got {text!r}")
+    start, stop = parts
     try:
-        start, stop = (parse_quantity(p, "time", "s") for p in parts)
+        stop_s = parse_quantity(stop, "time")
+        number = _NUMBER.match(stop)
+        # a bare START takes the unit of STOP: 0,150ms is 0 to 150 ms
+        start_s = parse_quantity(start, "time", stop[number.end():].strip() if number else None)
     except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-    if not 0 <= start < stop:
+        raise argparse.ArgumentTypeError(f"window {text!r}: {exc}") from None
+    if not 0 <= start_s < stop_s:
         raise argparse.ArgumentTypeError(f"a window needs 0 <= START < STOP, got {text!r}")
-    return (start, stop)
+    return (start_s, stop_s)
 
 
 def _model_name(text):
+    from .models.registry import spec_name
+
     try:
         return spec_name(str(text).strip())
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-
-
-def _lti_model_name(text):
-    try:
-        return get_model(str(text).strip()).name
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
@@ -165,17 +241,29 @@ def _sign(text):
     raise argparse.ArgumentTypeError(f"sign is 1, -1 or auto, got {text!r}")
 
 
+def _channel_type(text):
+    from .batch import parse_channel
+
+    try:
+        return parse_channel(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 # ---------------------------------------------------------------------------
 # what the registered models take
 
-def _parameter_flags():
-    """Every registered model's parameters: name -> [(model name, Parameter)].
+def _parameter_flags(models):
+    """The parameters of the given models: name -> [(model name, Parameter)].
 
     In the order of the roles (stiffnesses, dampers, masses, others), each
-    role's names in the order the registry first declares them.
+    role's names in the order the registry first declares them; `models`
+    maps names to classes or two-phase templates.
     """
+    from .models import ROLES
+
     flags = {}
-    for model, cls in MODELS.items():
+    for model, cls in models.items():
         for spec in cls.parameter_specs():
             flags.setdefault(spec.name, []).append((model, spec))
     roles = list(ROLES)
@@ -204,40 +292,72 @@ def _coefficient_parameters(cls):
                  if p.name in cls.parameter_names())
 
 
-def _with_coefficients():
-    """Registered models offering ``from_coefficients``: name -> coefficient names."""
-    return {name: _coefficient_names(cls) for name, cls in MODELS.items()
+def _with_coefficients(models):
+    """Those of `models` (name -> class) offering ``from_coefficients``: name -> coefficients."""
+    return {name: _coefficient_names(cls) for name, cls in models.items()
             if _coefficient_names(cls)}
 
 
 def _convertible():
     """Registered models that state dynamically equivalent forms of themselves."""
+    from .models import MODELS, CrashModel
+
     return tuple(name for name, cls in MODELS.items()
                  if cls.equivalents is not CrashModel.equivalents)
+
+
+def _simulated():
+    """Every model ``simulate`` takes: name -> class, then name+unloading -> two-phase template."""
+    from .models import MODELS
+    from .models.registry import TWO_PHASE_SUFFIX, resolve
+
+    models = dict(MODELS.items())
+    models.update({f"{name}{TWO_PHASE_SUFFIX}": resolve(f"{name}{TWO_PHASE_SUFFIX}")
+                   for name in MODELS})
+    return models
+
+
+def _unloading_specs(template):
+    """The parameters a two-phase template adds to its loading law's."""
+    own = set(template.loading.parameter_names())
+    return tuple(s for s in template.parameter_specs() if s.name not in own)
 
 
 def _flags(names):
     return ", ".join(f"--{n}" for n in names)
 
 
+#: units of parameters with role 'other' that have a quantity, -> that quantity
+_OTHER_QUANTITIES = {"m": "length", "s": "time"}
+
+
 def _parameter_value(spec, text):
-    """A parameter's value [SI] from its flag's text, read in the unit of its role."""
+    """A parameter's value [SI] from its flag's text, read in the unit of its role.
+
+    Masses need a unit; stiffnesses, dampers and lengths are in their SI
+    unit without one.
+    """
     name = f"--{spec.name}"
-    if spec.role == "other":
-        try:
-            value = float(text)
-        except ValueError:
-            raise ValueError(f"argument {name}: expected a number [{spec.unit or 'SI'}], "
-                             f"got {text!r}") from None
-    else:
-        try:
+    try:
+        if spec.role == "mass":
+            value = parse_quantity(text, "mass")
+        elif spec.role != "other":
             # the role's quantity, its SI unit as the default ('N·s/m' spelled as typed)
             value = parse_quantity(text, spec.role, spec.unit.replace("·", "*"))
-        except ValueError as exc:
-            raise ValueError(f"argument {name}: {exc}") from None
-    if spec.lower >= 0 and not value > 0:
-        raise ValueError(f"argument {name}: a {spec.role if spec.role != 'other' else 'value'} "
-                         f"must be positive, got {text!r}")
+        elif spec.unit in _OTHER_QUANTITIES:
+            value = parse_quantity(text, _OTHER_QUANTITIES[spec.unit], spec.unit)
+        else:
+            try:
+                value = float(text)
+            except ValueError:
+                raise ValueError(f"expected a number [{spec.unit or 'SI'}], got {text!r}") from None
+    except ValueError as exc:
+        raise ValueError(f"argument {name}: {exc}") from None
+    if spec.role == "other":
+        if spec.lower >= 0 and value < spec.lower:
+            raise ValueError(f"argument {name}: must not be negative, got {text!r}")
+    elif not value > 0:
+        raise ValueError(f"argument {name}: a {spec.role} must be positive, got {text!r}")
     return value
 
 
@@ -247,20 +367,20 @@ def _given(args, prefix):
             if key.startswith(prefix) and value is not None}
 
 
-def _build_model(name, args, what):
-    """The model `name` from its parameter flags or, if it offers them, coefficients."""
-    cls = get_model(name)
+def _build_law(cls, params, coefs, what, shown=None):
+    """A linear model of class `cls` from its parameter flags or, if it offers them, coefficients."""
+    from .models import MODELS
+
+    shown = shown or cls.name
     specs = {spec.name: spec for spec in cls.parameter_specs()}
-    params = _given(args, "param_")
-    coefs = _given(args, "coef_")
     wanted = cls.parameter_names()
     flags = _flags(wanted)
     own = _coefficient_names(cls)
     if coefs:
-        offering = _with_coefficients()
+        offering = _with_coefficients(MODELS)
         every = "/".join(f"--{n}" for n in dict.fromkeys(n for c in offering.values() for n in c))
         if not own or set(coefs) - set(own):
-            raise ValueError(f"{what} {cls.name}: {every} are characteristic coefficients of "
+            raise ValueError(f"{what} {shown}: {every} are characteristic coefficients of "
                              f"the models that have them only ({', '.join(offering)}); "
                              f"give {flags}")
         rest = _coefficient_parameters(cls)
@@ -269,7 +389,7 @@ def _build_model(name, args, what):
         extra = [f"--{n}" for n in params if n not in rest]
         if missing or absent or extra:
             needs = ", ".join(f"--{n}" for n in own) + "".join(f" and --{n}" for n in rest)
-            raise ValueError(f"{what} {cls.name} from coefficients needs {needs}"
+            raise ValueError(f"{what} {shown} from coefficients needs {needs}"
                              + (f"; missing {', '.join(missing + absent)}"
                                 if missing or absent else "")
                              + (f"; {'/'.join(f'--{n}' for n in own)} and {', '.join(extra)} "
@@ -280,16 +400,91 @@ def _build_model(name, args, what):
     missing = [f"--{n}" for n in wanted if n not in params]
     if extra or missing:
         alt = (f" (or {_flags(own)} and {_flags(_coefficient_parameters(cls))})" if own else "")
-        raise ValueError(f"{what} {cls.name} takes {flags}{alt}"
+        raise ValueError(f"{what} {shown} takes {flags}{alt}"
                          + (f"; missing {', '.join(missing)}" if missing else "")
                          + (f"; {', '.join(extra)} {'is' if len(extra) == 1 else 'are'} not "
-                            f"a parameter of {cls.name}" if extra else ""))
+                            f"a parameter of {shown}" if extra else ""))
     return cls(**{n: _parameter_value(specs[n], params[n]) for n in wanted})
+
+
+def _build_model(name, args, what):
+    """The model `name` (a two-phase one too) from its flags."""
+    from .models import TwoPhase
+    from .models.registry import resolve
+
+    spec = resolve(name)
+    params = _given(args, "param_")
+    coefs = _given(args, "coef_")
+    if not isinstance(spec, TwoPhase):
+        return _build_law(spec, params, coefs, what)
+    extra = {s.name: s for s in _unloading_specs(spec)}
+    unloading = {n: params.pop(n) for n in list(params) if n in extra}
+    if not unloading:
+        raise ValueError(f"{what} {spec.name}: the unloading law needs "
+                         f"{' and/or '.join('--' + n for n in extra)} (one left out follows "
+                         f"from force continuity at the maximum crush), besides the "
+                         f"{spec.loading.name} flags {_flags(spec.loading.parameter_names())}")
+    law = _build_law(spec.loading, params, coefs, what, shown=spec.name)
+    return TwoPhase(law, **{n: _parameter_value(extra[n], t) for n, t in unloading.items()})
+
+
+def _model_from_parameters(name, parameters, where):
+    """A model (a two-phase one too) from a results file's name and parameters [SI]."""
+    from .models import TwoPhase
+    from .models.registry import resolve
+
+    try:
+        spec = resolve(name)
+    except ValueError as exc:
+        raise CrashDataError(f"model {name!r}: {exc}", where) from None
+    law = spec.loading if isinstance(spec, TwoPhase) else spec
+    missing = [n for n in law.parameter_names() if parameters.get(n) is None]
+    if missing:
+        raise CrashDataError(f"model {name} has no {', '.join(missing)} in its parameters", where)
+    model = law(**{n: float(parameters[n]) for n in law.parameter_names()})
+    if isinstance(spec, TwoPhase):
+        unloading = {s.name: parameters.get(s.name) for s in _unloading_specs(spec)}
+        model = TwoPhase(model, **{k: None if v is None else float(v) for k, v in unloading.items()})
+    return model
+
+
+def _from_results(path, name):
+    """The model `name` (default: the file's best or only one) and the test's v0 from a results file.
+
+    Reads the JSON of ``crashctl fit --json`` or a report's ``results.json``.
+    """
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise CrashDataError("no such file", path) from None
+    except (UnicodeDecodeError, ValueError) as exc:
+        raise CrashDataError(f"is not a JSON file of crashctl results ({exc})", path) from None
+    if not isinstance(data, dict):
+        raise CrashDataError("is not a JSON file of crashctl results", path)
+    if "tests" in data and "models" not in data:
+        raise CrashDataError("is the index of several reports; give the results.json of one "
+                             "of them (in its subfolder)", path)
+    if isinstance(data.get("models"), dict):
+        entries, best = data["models"], data.get("best")
+    elif "model" in data and isinstance(data.get("parameters"), dict):
+        entries, best = {data["model"]: data}, data["model"]
+    else:
+        raise CrashDataError("holds no fitted model (expected the output of 'crashctl fit "
+                             "--json' or a report's results.json)", path)
+    if name is None:
+        name = best if best in entries else next(iter(entries))
+    elif name not in entries:
+        raise CrashDataError(f"holds no fit of {name}; it has {', '.join(entries)}", path)
+    entry = entries[name]
+    model = _model_from_parameters(entry.get("model", name), entry.get("parameters") or {}, path)
+    test = data.get("test") or entry.get("test") or {}
+    return model, test.get("v0")
 
 
 def _measured_text(model):
     """'(m2, the passenger compartment, ...)' for a model whose response refers to one mass."""
-    if model.measured is None:
+    if getattr(model, "measured", None) is None:
         return ""
     spec = {s.name: s for s in model.parameter_specs()}[model.measured]
     return f" ({model.measured}, {spec.description})" if spec.description else f" ({model.measured})"
@@ -302,7 +497,7 @@ def _other_masses(model):
     model's extra outputs are the crush, velocity and acceleration of each
     of its other masses, in the order the masses are declared.
     """
-    if model.measured is None:
+    if getattr(model, "measured", None) is None:
         return []
     others = [n for n in model.parameters_with_role("mass") if n != model.measured]
     outputs = tuple(model.extra_outputs)
@@ -312,6 +507,8 @@ def _other_masses(model):
 
 
 def _other_mass_metrics(model, response):
+    from .metrics import crash_metrics
+
     out = {}
     for mass, (x, v, a) in _other_masses(model):
         out[mass] = crash_metrics(response.time, response.output(x), response.output(v),
@@ -320,16 +517,43 @@ def _other_mass_metrics(model, response):
 
 
 # ---------------------------------------------------------------------------
+# the compiled kernels
+
+def _kernels_to_compile():
+    """How many of crashctl's compiled kernels have neither code in this process nor a cache entry."""
+    try:
+        from numba.core.registry import CPUDispatcher
+
+        from . import _kernels
+    except ImportError:
+        return 0
+    cold = 0
+    for obj in vars(_kernels).values():
+        if not isinstance(obj, CPUDispatcher) or obj.overloads:
+            continue
+        try:
+            index = obj._cache._cache_file._load_index()
+        except AttributeError:   # a numba whose cache looks otherwise: say nothing, not guess
+            return 0
+        except Exception:        # an index numba cannot read is one it compiles anew
+            index = None
+        cold += not index
+    return cold
+
+
+def _announce_compiling(args, err):
+    """One line on stderr before a command that will compile the kernels first (not with --quiet)."""
+    if getattr(args, "quiet", False):
+        return
+    cold = _kernels_to_compile()
+    if cold:
+        seconds = max(5, 5 * round(cold * _COMPILE_SECONDS_PER_KERNEL / 5))
+        print(f"crashctl: compiling the numerical kernels once after installing "
+              f"(about {seconds} s)...", file=err, flush=True)
+
+
+# ---------------------------------------------------------------------------
 # reading a test
-
-def _channel(text):
-    """--channel: a list for commas, ints for plain numbers."""
-    if text is None:
-        return None
-    items = [t.strip() for t in str(text).split(",") if t.strip()]
-    items = [int(t) if t.isdigit() else t for t in items]
-    return items[0] if len(items) == 1 else items
-
 
 def _describe(pulse):
     return (f"{pulse.channel.label}: {len(pulse)} samples at {pulse.sampling_rate:g} Hz, "
@@ -338,11 +562,23 @@ def _describe(pulse):
             + ("" if pulse.mass is None else f", mass {pulse.mass:g} kg"))
 
 
+def _read_options(args):
+    """The options of `crashctl.io.read_test` the flags give."""
+    column = args.time_column
+    column = int(column) if str(column).isdigit() else column
+    channel = args.channel
+    chosen = channel if isinstance(channel, list) else [channel]
+    if channel is not None and any(str(c).lower() == str(column).lower() for c in chosen):
+        raise ValueError(f"--channel {args.channel}: is the time column (--time-column "
+                         f"{args.time_column}); give the acceleration channel")
+    return dict(channel=channel, average=args.average, unit=args.unit, time_unit=args.time_unit,
+                time_column=column)
+
+
 def _load(args, path, progress):
-    pulse, source = read_test(path, channel=_channel(args.channel), average=args.average,
-                              unit=args.unit, time_unit=args.time_unit,
-                              time_column=int(args.time_column) if str(args.time_column).isdigit()
-                              else args.time_column)
+    from .io import BUILTIN, prepare_test, read_test
+
+    pulse, source = read_test(BUILTIN if path is None else path, **_read_options(args))
     progress(f"read {source} — {_describe(pulse)}")
     pulse = prepare_test(pulse, v0=args.v0, mass=args.mass, sign=args.sign, cfc=args.cfc,
                          progress=progress)
@@ -365,6 +601,8 @@ def _fmt(x, spec=".6g"):
 
 
 def _metrics_lines(metrics, indent="  "):
+    from .metrics import METRICS
+
     out = []
     for metric in METRICS:
         value = getattr(metrics, metric.key)
@@ -383,7 +621,7 @@ def _coefficient_text(model, prefix="characteristic polynomial"):
     """'characteristic polynomial s³ − t s² + u s − v: t = ..., ...' (None without coefficients)."""
     from .report import polynomial_text
 
-    if model.coefficients is None:
+    if getattr(model, "coefficients", None) is None:
         return None
     values = ", ".join(f"{n} = {c:.6g}" for n, c in zip("tuvwxyz", model.coefficients))
     text = polynomial_text(model)
@@ -394,20 +632,40 @@ def _savefig(fig, path):
     """Save a figure to `path` whole or not at all, and close it."""
     import matplotlib.pyplot as plt
 
+    from .io import atomic
+
     try:
         return atomic.savefig(fig, path, dpi=120, bbox_inches="tight")
     finally:
         plt.close(fig)
 
 
-def _check_output(path, option, figure=False):
-    """Fail early (before any work) on an output file that cannot be written."""
+def _same_path(a, b):
+    """Whether two paths name the same file or folder (that need not exist)."""
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return Path(a).resolve() == Path(b).resolve()
+
+
+def _check_output(path, option, *, figure=False, force=False, inputs=()):
+    """Fail early (before any work) on an output file that cannot or may not be written.
+
+    An input is never an output; a file that exists is replaced only with
+    `force` (``--force``).
+    """
     path = Path(path)
+    for source in inputs:
+        if source is not None and _same_path(path, source):
+            raise ValueError(f"{option} {path}: is an input of this command; write the output "
+                             "to another file")
     parent = path.parent if str(path.parent) else Path(".")
     if not parent.is_dir():
         raise ValueError(f"{option} {path}: the folder {parent} does not exist")
     if path.is_dir():
         raise ValueError(f"{option} {path}: is a folder; give a file name")
+    if (path.exists() or path.is_symlink()) and not force:
+        raise ValueError(f"{option} {path}: exists; add --force to replace it")
     if figure:
         from matplotlib.figure import Figure
 
@@ -416,6 +674,15 @@ def _check_output(path, option, figure=False):
         if fmt not in supported:
             raise ValueError(f"{option} {path}: unknown figure format {path.suffix or '(none)'!r}; "
                              f"use one of {', '.join('.' + f for f in sorted(supported))}")
+
+
+def _distinct_outputs(*named):
+    """No two outputs of one command name the same file."""
+    given = [(option, path) for option, path in named if path]
+    for i, (option, path) in enumerate(given):
+        for other, second in given[i + 1:]:
+            if _same_path(path, second):
+                raise ValueError(f"{option} and {other} name the same file {path}; give two")
 
 
 def _use_agg():
@@ -430,10 +697,23 @@ def _use_agg():
 # subcommands
 
 def _cmd_report(args, out, err, progress, argv):
-    from . import report
+    from . import datasets, report
+    from .io import BUILTIN
 
     paths = args.files or [None]
-    report.check_target(args.out)
+    target = Path(args.out).resolve()
+    for path in paths:
+        source = datasets.path() if path in (None, BUILTIN) else Path(path)
+        if _same_path(target, source) or source.resolve().is_relative_to(target):
+            raise ValueError(f"--out {args.out}: is (or holds) the input {source}; a report never "
+                             "replaces its test, choose another output folder")
+    try:
+        report.check_target(args.out, force=args.force)
+    except report.ReportError as exc:
+        if args.force or "force" not in str(exc):
+            raise
+        raise report.ReportError(f"{exc} with --force") from None
+    _announce_compiling(args, err)
     # Reading, preparing and fitting take about a second; their progress lines are held
     # back until they succeed, so that a wrong file or parameter is reported on one line.
     held = []
@@ -449,15 +729,17 @@ def _cmd_report(args, out, err, progress, argv):
                    command=command, figures=not args.no_figures, progress=progress)
     if len(tests) == 1:
         (pulse, source), comparison = tests[0], fits[0]
-        folder = report.write_report(pulse, args.out, source=source, comparison=comparison, **options)
+        folder = report.write_report(pulse, args.out, source=source, comparison=comparison,
+                                     force=args.force, **options)
     else:
         folder = report.write_reports([(p, s, c) for (p, s), c in zip(tests, fits)], args.out,
-                                      **options)
+                                      force=args.force, **options)
     print(str(Path(folder).resolve()), file=out)
     return 0
 
 
 def _fit_dict(result, pulse, source):
+    from .metrics import COMPARED
     from .report import equivalents
 
     d = {"model": result.model.name,
@@ -483,6 +765,7 @@ def _fit_dict(result, pulse, source):
 def _cmd_fit(args, out, err, progress, argv):
     from .fitting import fit
 
+    _announce_compiling(args, err)
     pulse, source = _load(args, args.file, progress if args.verbose else (lambda msg: None))
     result = fit(args.model, pulse, window=args.window, objective=args.objective,
                  mass_split=args.mass_split)
@@ -495,67 +778,105 @@ def _cmd_fit(args, out, err, progress, argv):
 
 
 def _cmd_batch(args, out, err, progress, argv):
-    from concurrent.futures import ProcessPoolExecutor
+    from . import batch
 
-    from .batch import fit_many
-
-    if args.workers is not None and args.workers < 1:
-        raise ValueError(f"--workers must be at least 1, got {args.workers}")
+    if not args.paths and not args.manifest:
+        raise ValueError("give the folders or files of the tests to fit, or --manifest FILE")
     missing = [f for f in args.paths if not os.path.exists(f)]
     if missing:
         raise FileNotFoundError(f"no such file or folder: {missing[0]}")
-    _check_output(args.out, "--out")
+    tests = batch.find_tests(args.paths)
+    if args.manifest:
+        tests += batch.read_manifest(args.manifest)
+    inputs = [t.path if isinstance(t, batch.BatchTest) else t for t in tests]
+    inputs = [p for p in inputs if isinstance(p, (str, os.PathLike)) and os.path.isfile(p)]
+    inputs += [args.manifest] if args.manifest else []
+    _check_output(args.out, "--out", force=args.force, inputs=inputs)
     if args.json:
-        _check_output(args.json, "--json")
-    read_options = dict(channel=_channel(args.channel), average=args.average, unit=args.unit,
-                        time_unit=args.time_unit,
-                        time_column=int(args.time_column) if str(args.time_column).isdigit()
-                        else args.time_column)
+        _check_output(args.json, "--json", force=args.force, inputs=inputs)
+        _distinct_outputs(("--out", args.out), ("--json", args.json))
+    if not tests:
+        raise ValueError(f"no crash tests found in {', '.join(args.paths)}")
+    workers, cpus = args.workers, batch.cpu_count()
+    if workers is not None and workers > cpus:
+        print(f"crashctl: --workers {workers} is more than the {cpus} CPUs here; using {cpus}",
+              file=err, flush=True)
+        workers = cpus
     prepare_options = dict(v0=args.v0, mass=args.mass, sign=args.sign, cfc=args.cfc)
     # only the fitting options the user chose: a two-phase fit chooses its own and
     # accepts none, every other fit has the same defaults
     options = {k: getattr(args, k) for k in ("window", "objective") if getattr(args, k) is not None}
-    executor = ProcessPoolExecutor(args.workers) if args.workers else None
+    _announce_compiling(args, err)
     try:
-        result = fit_many(args.paths, model=args.model, executor=executor,
-                          progress=not args.quiet, read_options=read_options,
-                          prepare_options=prepare_options, **options)
-    finally:
-        if executor is not None:
-            executor.shutdown()
-    if not result.rows:
-        raise ValueError(f"no crash tests found in {', '.join(args.paths)}")
-    path = result.to_csv(args.out)
+        result = batch.fit_many(tests, model=args.model, workers=workers,
+                                progress=not args.quiet, read_options=_read_options(args),
+                                prepare_options=prepare_options, **options)
+        interrupted = False
+    except batch.BatchInterrupted as stop:
+        result, interrupted = stop.result, True
+    # the targets were checked (absent, or --force) before the batch began
+    path = result.to_csv(args.out, force=True)
     if args.json:
-        result.to_json(args.json)
+        result.to_json(args.json, force=True)
+    rows = result.rows
+    fitted = sum(r["status"] == "ok" for r in rows)
+    if interrupted:
+        tried = sum(r["status"] != "interrupted" for r in rows)
+        print(f"crashctl: interrupted after {tried} of {len(rows)} tests ({fitted} fitted); "
+              f"the table {path} holds the finished rows, the others are marked interrupted",
+              file=err, flush=True)
+        return 130
     failed = result.failures
     for row in failed:
         print(f"crashctl: failed: {row['test']}: {row['error']}", file=err)
-    print(f"fitted {args.model} to {len(result.rows) - len(failed)} of {len(result.rows)} tests"
-          + (f" ({len(failed)} failed, see the 'error' column)" if failed else "") + f"; table: {path}",
-          file=out)
-    return 0
+    if not fitted:
+        print(f"crashctl: error: none of the {len(rows)} tests could be fitted; the table {path} "
+              "says why for each", file=err)
+        return 2
+    print(f"fitted {args.model} to {fitted} of {len(rows)} tests"
+          + (f" ({len(failed)} failed, see the 'error' column)" if failed else "")
+          + f"; table: {path}", file=out)
+    return 1 if failed else 0
 
 
 def _others(model):
-    """The dynamically equivalent forms of a model other than itself, in registry order."""
+    """The dynamically equivalent forms of a linear model other than itself, in registry order."""
+    from .models import CrashModel
     from .report import equivalents
 
+    if not isinstance(model, CrashModel):
+        return []
     return [m for name, m in equivalents(model).items() if name != model.name]
 
 
+def _poles(model):
+    return [[p.real, p.imag] for p in model.poles()]
+
+
 def _simulate_dict(model, response):
-    d = {"model": model.name, "parameters": model.parameters,
-         "coefficients": None if model.coefficients is None else list(model.coefficients),
+    from .models import CrashModel
+
+    linear = isinstance(model, CrashModel)
+    coefficients = getattr(model, "coefficients", None)
+    d = {"model": model.name, "parameters": dict(model.parameters),
+         "coefficients": None if coefficients is None else list(coefficients),
          "v0": response.v0, "v0_kmh": to_kmh(response.v0),
-         "poles": [[p.real, p.imag] for p in model.poles()], "pole_case": model.pole_case,
+         "poles": _poles(model) if linear else None,
+         "pole_case": model.pole_case if linear else None,
          "metrics": response.metrics.as_dict(),
          "time": {"start": float(response.time[0]), "stop": float(response.time[-1]),
                   "samples": int(response.time.size)}}
+    if not linear:
+        law, switch = model.loading, response.switch
+        d["parameters"].update(k_u=switch["k_u"], x_p=switch["x_p"])
+        d["from_force_continuity"] = [k for k in ("k_u", "x_p") if model.parameters[k] is None]
+        d["loading"] = {"model": law.name, "parameters": law.parameters, "poles": _poles(law),
+                        "pole_case": law.pole_case}
+        d["switch"] = {k: v for k, v in switch.items() if np.ndim(v) == 0}
     others = _others(model)
     if others:
         d["equivalent"] = {"model": others[0].name, "parameters": others[0].parameters}
-    masses = _other_mass_metrics(model, response)
+    masses = _other_mass_metrics(model, response) if linear else {}
     if masses:
         d["mass_metrics"] = {name: m.as_dict() for name, m in masses.items()}
         # the key of the first unmeasured mass (the two-mass model's front structure) as before
@@ -563,20 +884,98 @@ def _simulate_dict(model, response):
     return d
 
 
+def _time_grid(model, v0, duration, samples):
+    """The times of a simulation, and a note when they are more than `samples`.
+
+    Never coarser over the crash than the model's default grid (which
+    resolves its events), whatever the duration: up to some 50 crash
+    durations one uniform grid as fine, beyond that the default grid over
+    the crash and the free motion after it more coarsely.
+    """
+    if duration is None and samples is None:
+        return None, None
+    base = model.default_time(v0)
+    end, step = float(base[-1]), float(base[-1] / (base.size - 1))
+    stop = end if duration is None else duration
+    wanted = RESPONSE_SAMPLES if samples is None else samples
+    fine = int(math.ceil(stop / step - 1e-9)) + 1
+    if stop <= end or max(wanted, fine) <= MAX_SAMPLES:
+        t = np.linspace(0.0, stop, max(wanted, fine))
+    else:
+        tail = max(wanted - base.size, RESPONSE_SAMPLES)
+        t = np.concatenate([base, np.linspace(end, stop, tail + 1)[1:]])
+    note = None
+    if samples is not None and t.size > samples:
+        note = (f"{t.size} samples instead of {samples}, so that the crash keeps the sampling "
+                f"of the default grid (a sample every {step * 1e3:.3g} ms)")
+    return t, note
+
+
+def _simulate_text(model, response, d):
+    from .models import CrashModel
+
+    lines = [f"{model!r} at v0 = {response.v0:.6g} m/s ({to_kmh(response.v0):.6g} km/h)"]
+    coefficients = _coefficient_text(model)
+    if coefficients:
+        lines.append(coefficients)
+    if isinstance(model, CrashModel):
+        lines.append(f"poles [1/s]: {_pole_text(model)}")
+    else:
+        law, s = model.loading, response.switch
+        lines.append(f"loading law {law!r}, poles [1/s]: {_pole_text(law)}")
+        continuity = d["from_force_continuity"]
+        lines.append(f"unloading: k_u = {s['k_u']:.6g} N/m about x_p = {s['x_p']:.6g} m"
+                     + (f" ({' and '.join(continuity)} from force continuity)" if continuity
+                        else "")
+                     + f", from t_m = {_fmt(s['t_m'] * 1e3, '.5g')} ms to separation at "
+                       f"{_fmt(s['t_sep'] * 1e3, '.5g')} ms")
+    lines += [f"equivalent: {other!r}" for other in _others(model)]
+    lines.append(f"time: 0–{response.time[-1] * 1e3:.4g} ms, {response.time.size} samples")
+    lines.append(f"metrics{_measured_text(model)}:")
+    lines += _metrics_lines(response.metrics)
+    descriptions = {s.name: s.description for s in model.parameter_specs()}
+    masses = _other_mass_metrics(model, response) if isinstance(model, CrashModel) else {}
+    for mass, f in masses.items():
+        about = f" ({descriptions[mass]})" if descriptions.get(mass) else ""
+        lines.append(f"mass {mass}{about}: maximum crush {_fmt(f.max_crush, '.5g')} m at "
+                     f"{_fmt(f.time_of_max_crush * 1e3, '.5g')} ms")
+    return "\n".join(lines)
+
+
 def _cmd_simulate(args, out, err, progress, argv):
-    model = _build_model(args.model, args, "simulate")
+    if args.source is not None:
+        if args.model is not None:
+            raise ValueError("simulate --from FILE takes the model from the file; choose one of "
+                             "its models with --model NAME, not as MODEL")
+        given = _given(args, "param_") or _given(args, "coef_")
+        if given:
+            raise ValueError(f"simulate --from FILE takes the parameters from the file; leave "
+                             f"out {_flags(given)}")
+        model, v0 = _from_results(args.source, args.from_model)
+        v0 = args.v0 if args.v0 is not None else v0
+        if v0 is None:
+            raise ValueError(f"{args.source}: states no impact speed; give --v0")
+    else:
+        if args.model is None:
+            raise ValueError("give the MODEL to simulate and its parameters, or --from FILE "
+                             "(the JSON of 'crashctl fit --json' or a report's results.json)")
+        if args.from_model is not None:
+            raise ValueError("--model chooses a model of --from FILE; without a file, give the "
+                             "model as MODEL")
+        if args.v0 is None:
+            raise ValueError("the following arguments are required: --v0")
+        model, v0 = _build_model(args.model, args, "simulate"), args.v0
+    inputs = [args.source] if args.source else []
     if args.plot:
-        _check_output(args.plot, "--plot", figure=True)
+        _check_output(args.plot, "--plot", figure=True, force=args.force, inputs=inputs)
     if args.csv:
-        _check_output(args.csv, "--csv")
-    t = None
-    if args.duration is not None or args.samples is not None:
-        n = args.samples or 2001
-        if n < 3:
-            raise ValueError(f"--samples must be at least 3, got {n}")
-        stop = args.duration if args.duration is not None else model.default_time(args.v0)[-1]
-        t = np.linspace(0.0, stop, n)
-    response = model.crash(args.v0, t=t)
+        _check_output(args.csv, "--csv", force=args.force, inputs=inputs)
+    _distinct_outputs(("--plot", args.plot), ("--csv", args.csv))
+    _announce_compiling(args, err)
+    t, note = _time_grid(model, v0, args.duration, args.samples)
+    if note:
+        progress(note)
+    response = model.crash(v0, t=t)
     d = _simulate_dict(model, response)
     if args.plot:
         _use_agg()
@@ -586,11 +985,16 @@ def _cmd_simulate(args, out, err, progress, argv):
 
         fig, axes = plt.subplots(4, 1, figsize=(7.0, 10.0), sharex=True)
         plotting.plot_kinematics(None, response, axes=axes[:3],
-                                 title=f"{model!r} at {to_kmh(args.v0):.4g} km/h")
+                                 title=f"{model!r} at {to_kmh(v0):.4g} km/h")
         plotting.plot_energy_breakdown(response, axes[3], title="")
+        # the axes share the time axis: its label once, at the bottom
+        for ax in axes[:-1]:
+            ax.set_xlabel("")
         _savefig(fig, args.plot)
         progress(f"wrote {args.plot}")
     if args.csv:
+        from .io import atomic
+
         header = "time [s],crush [m],velocity [m/s],acceleration [m/s^2]"
         data = np.column_stack([response.time, response.crush, response.velocity,
                                 response.acceleration])
@@ -600,21 +1004,7 @@ def _cmd_simulate(args, out, err, progress, argv):
     if args.json:
         print(_json(d), file=out)
         return 0
-    lines = [f"{model!r} at v0 = {response.v0:.6g} m/s ({to_kmh(response.v0):.6g} km/h)"]
-    coefficients = _coefficient_text(model)
-    if coefficients:
-        lines.append(coefficients)
-    lines.append(f"poles [1/s]: {_pole_text(model)}")
-    lines += [f"equivalent: {other!r}" for other in _others(model)]
-    lines.append(f"time: 0–{response.time[-1] * 1e3:.4g} ms, {response.time.size} samples")
-    lines.append(f"metrics{_measured_text(model)}:")
-    lines += _metrics_lines(response.metrics)
-    descriptions = {s.name: s.description for s in model.parameter_specs()}
-    for mass, f in _other_mass_metrics(model, response).items():
-        about = f" ({descriptions[mass]})" if descriptions.get(mass) else ""
-        lines.append(f"mass {mass}{about}: maximum crush {_fmt(f.max_crush, '.5g')} m at "
-                     f"{_fmt(f.time_of_max_crush * 1e3, '.5g')} ms")
-    print("\n".join(lines), file=out)
+    print(_simulate_text(model, response, d), file=out)
     return 0
 
 
@@ -651,15 +1041,24 @@ def _cmd_convert(args, out, err, progress, argv):
 def _cmd_paper(args, out, err, progress, argv):
     from . import paper
 
+    folder = None if args.out is None else Path(args.out)
+    if folder is not None and folder.exists() and not folder.is_dir():
+        raise ValueError(f"--out {folder}: is a file; --out takes a folder (made if need be), "
+                         "which the figures are written into")
+    _announce_compiling(args, err)
     sections = paper.rows()
-    if args.out:
+    if folder is not None:
         _use_agg()
         import matplotlib.pyplot as plt
 
-        folder = Path(args.out)
-        folder.mkdir(parents=True, exist_ok=True)
         figures = paper.figures()
         try:
+            there = [name for name in figures if (folder / name).exists()]
+            if there and not args.force:
+                raise ValueError(f"--out {folder}: {', '.join(there)} "
+                                 f"{'exists' if len(there) == 1 else 'exist'} there; add --force "
+                                 "to replace")
+            folder.mkdir(parents=True, exist_ok=True)
             for name, fig in figures.items():
                 _savefig(fig, folder / name)
                 progress(f"wrote {folder / name}")
@@ -678,9 +1077,10 @@ def _cmd_paper(args, out, err, progress, argv):
 # ---------------------------------------------------------------------------
 # the parser
 
-_UNITS_HELP = ("Units: speeds take a unit (57.09kmh, 15.86m/s) and are m/s without one; "
-               "masses kg (1719, 1.719t); stiffness N/m (kN/m); damping N·s/m (Ns/m, kNs/m); "
-               "times s (ms).")
+_UNITS_HELP = ("Units: speeds and masses always take a unit (57.09kmh, 15.86m/s, 35mph; "
+               "1719kg, 1.719t, 3790lb), and so do times (0,150ms, 200ms, 0.2s); stiffness is "
+               "N/m (or kN/m) and damping N·s/m (Ns/m, kNs/m) without one.")
+_FORCE_HELP = "replace output files that exist (an input is never replaced)"
 
 
 def _add_data_options(p, file_nargs):
@@ -692,23 +1092,26 @@ def _add_data_options(p, file_nargs):
                             "folder/.mme/.zip, or CSV; 'builtin' or none: NHTSA test 10146 "
                             "shipped with crashctl; several: one report per test")
     else:
-        p.add_argument("file", nargs="?", default=BUILTIN, metavar="FILE",
+        p.add_argument("file", nargs="?", default=None, metavar="FILE",
                        help="crash test (formats as for 'report'); 'builtin' or omitted: "
                             "NHTSA test 10146 shipped with crashctl")
     g = p.add_argument_group("test data")
-    g.add_argument("--channel", help="NHTSA curve number(s) (93 or 93,94) or description "
-                                     "substring; ISO-MME channel code/name/number; CSV: the "
-                                     "acceleration column (default 'acceleration'); "
-                                     "builtin default 93")
+    g.add_argument("--channel", type=_channel_type,
+                   help="NHTSA curve number(s) (93 or 93,94) or description substring; ISO-MME "
+                        "channel code/name/number; CSV: the acceleration column (default "
+                        "'acceleration'); builtin default 93")
     g.add_argument("--average", action="store_true",
                    help="average the selected NHTSA channels (e.g. --channel 93,94 --average)")
     g.add_argument("--cfc", type=_cfc, default=float(CFC), metavar="CLASS",
-                   help=f"SAE J211 CFC filter class (default {CFC:g}); 'none' to skip; a channel "
-                        "already filtered at this class or lower is not filtered again")
+                   help=f"SAE J211 CFC filter class: "
+                        f"{', '.join(str(c) for c in _CFC_CLASSES)} (default {CFC:g}), or none "
+                        "not to filter; a channel already filtered at this class or lower is "
+                        "not filtered again")
     g.add_argument("--v0", type=_speed, metavar="SPEED",
-                   help="impact speed, overrides the file's (57.09kmh, or m/s without a unit)")
+                   help="impact speed with its unit (57.09kmh, 15.86m/s, 35.5mph), overrides "
+                        "the file's")
     g.add_argument("--mass", type=_mass, metavar="MASS",
-                   help="test mass [kg], overrides the file's")
+                   help="test mass with its unit (1719kg, 1.719t, 3790lb), overrides the file's")
     g.add_argument("--sign", type=_sign, default="auto", metavar="{1,-1,auto}",
                    help="factor on the acceleration; auto (default) flips a pulse that speeds "
                         "the car up, so that a frontal crash is negative (SAE J211 X axis)")
@@ -720,7 +1123,7 @@ def _add_data_options(p, file_nargs):
     f = p.add_argument_group("fitting")
     f.add_argument("--window", type=_window, default="end", metavar="WINDOW",
                    help="fitted time span: end (the whole record, default), separation, tm, "
-                        "or START,STOP (seconds, or with a unit: 0,150ms)")
+                        "or START,STOP with a unit (0,150ms)")
     f.add_argument("--objective", choices=("crush", "kinematics", "all"), default="crush",
                    help="fit the crush (default, the paper's fit), crush and velocity, or all "
                         "three signals")
@@ -729,22 +1132,29 @@ def _add_data_options(p, file_nargs):
 
 def _add_model_parameters(p, models):
     """One flag per parameter of the given models, and the coefficients of those offering them."""
-    g = p.add_argument_group("model parameters (SI units unless a unit is given)")
-    for name, declared in _parameter_flags().items():
-        declared = [(model, spec) for model, spec in declared if model in models]
-        if not declared:
-            continue
+    g = p.add_argument_group("model parameters (masses with a unit, the others in SI units "
+                             "unless a unit is given)")
+    for name, declared in _parameter_flags(models).items():
+        linear = [model for model, _ in declared if "+" not in model]
         units = {spec.unit for _, spec in declared}
         roles = {spec.role for _, spec in declared}
         unit = units.pop() if len(units) == 1 else None
         role = roles.pop() if len(roles) == 1 else "parameter"
-        what = role if role != "other" else "parameter"
-        g.add_argument(f"--{name}", dest=f"param_{name}", metavar=unit or "VALUE",
-                       help=f"{what} {name}" + (f" [{unit}]" if unit else "")
-                            + f" of {', '.join(model for model, _ in declared)}")
-    offering = {m: c for m, c in _with_coefficients().items() if m in models}
+        what = role if role != "other" else _OTHER_QUANTITIES.get(unit, "parameter")
+        descriptions = {spec.description for _, spec in declared}
+        about = f" ({descriptions.pop()})" if descriptions != {""} and len(descriptions) == 1 \
+            else ""
+        g.add_argument(f"--{name}", dest=f"param_{name}",
+                       metavar="MASS" if role == "mass" else what.upper() if role == "other"
+                       else unit or "VALUE",
+                       help=f"{what} {name}" + (f" [{unit}]" if unit else "") + about
+                            + (f" of {', '.join(linear)}" if linear
+                               else " of every two-phase model (NAME+unloading)"))
+    offering = _with_coefficients({m: c for m, c in models.items() if isinstance(c, type)})
     if not offering:
         return
+    from .models import MODELS
+
     names = dict.fromkeys(n for c in offering.values() for n in c)
     rest = dict.fromkeys(n for m in offering for n in _coefficient_parameters(MODELS[m]))
     h = p.add_argument_group(f"characteristic coefficients instead of the parameters "
@@ -755,37 +1165,162 @@ def _add_model_parameters(p, models):
                             "from_coefficients")
 
 
-def _models_epilog(models):
+def _models_epilog(models, two_phase=False):
     """Each model's flags, for the end of a command's help."""
+    from .models.registry import TWO_PHASE_SUFFIX, resolve
+
     lines = []
-    for name in models:
-        cls = MODELS[name]
+    for name, cls in models.items():
+        if not isinstance(cls, type):
+            continue
         own = _coefficient_names(cls)
         alt = (f" (or {' '.join('--' + n for n in own)} "
                f"{' '.join('--' + n for n in _coefficient_parameters(cls))})" if own else "")
         lines.append(f"{name}: {' '.join('--' + n for n in cls.parameter_names())}{alt}")
-    return "Parameters of each model: " + "; ".join(lines) + ". "
+    text = "Parameters of each model: " + "; ".join(lines) + ". "
+    if two_phase:
+        first = next(iter(models))
+        extra = _unloading_specs(resolve(f"{first}{TWO_PHASE_SUFFIX}"))
+        text += (f"Each also as NAME{TWO_PHASE_SUFFIX}, a two-phase model (loading, then elastic "
+                 f"unloading): NAME's flags and {' and/or '.join('--' + s.name for s in extra)} "
+                 "(one left out follows from force continuity). ")
+    return text
+
+
+def _report_options(p):
+    from .fitting import DEFAULT_MODELS
+    from .models import MODELS
+    from .models.registry import TWO_PHASE_SUFFIX
+
+    f = _add_data_options(p, "*")
+    f.add_argument("--models", type=_models_list, default=tuple(DEFAULT_MODELS), metavar="LIST",
+                   help="comma-separated models to fit, any of " + ", ".join(MODELS)
+                        + f", each also with {TWO_PHASE_SUFFIX} for a two-phase model (loading, "
+                          "then elastic unloading) (default: " + ",".join(DEFAULT_MODELS) + ")")
+    p.add_argument("--out", default="crashctl-report", metavar="DIR",
+                   help="report folder (default ./crashctl-report); an existing crashctl report "
+                        "there is replaced once the new one is complete, any other folder only "
+                        "with --force")
+    p.add_argument("--force", action="store_true",
+                   help="write the report into an --out folder that is not a crashctl report "
+                        "(its files are kept; never a folder that holds an input)")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
+
+
+def _fit_options(p):
+    from .models import MODELS
+    from .models.registry import TWO_PHASE_SUFFIX
+
+    f = _add_data_options(p, "?")
+    f.add_argument("--model", type=_model_name, default=_DEFAULT_FIT_MODEL, metavar="MODEL",
+                   help="model to fit: " + ", ".join(MODELS) + f", each also with "
+                        f"{TWO_PHASE_SUFFIX} for a two-phase model (loading, then elastic "
+                        f"unloading) (default {_DEFAULT_FIT_MODEL})")
+    f.add_argument("--mass-split", type=float, metavar="RATIO",
+                   help="a model with two masses only: the first mass's share of the total, "
+                        "fitted when not given")
+    p.add_argument("--json", action="store_true",
+                   help="print one JSON object (SI units) instead of the text report")
+    p.add_argument("-v", "--verbose", action="store_true",
+                   help="progress lines on stderr (reading, filtering)")
+    p.add_argument("-q", "--quiet", action="store_true",
+                   help="no line on stderr when the kernels are compiled first")
+
+
+def _batch_options(p):
+    from .models.registry import TWO_PHASE_SUFFIX
+
+    p.add_argument("paths", nargs="*", metavar="FOLDER",
+                   help="folders of tests (searched, subfolders too, for every format crashctl "
+                        "reads), or test files")
+    p.add_argument("--manifest", metavar="FILE",
+                   help="a CSV table with the columns file, v0, mass and optionally channel: "
+                        "one test a row with its own data (speeds and masses with units as "
+                        "here, files relative to the table; an empty cell takes the file's "
+                        "value)")
+    f = _add_data_options(p, None)
+    f.add_argument("--model", type=_model_name, default=_DEFAULT_FIT_MODEL, metavar="MODEL",
+                   help=f"model to fit (default {_DEFAULT_FIT_MODEL}; {TWO_PHASE_SUFFIX} for a "
+                        "two-phase model)")
+    p.add_argument("--out", default="results.csv", metavar="FILE",
+                   help="CSV table to write (default results.csv): one row per test with v0 "
+                        "[m/s], mass [kg], channel, the parameters (SI), goodness of fit and "
+                        "metrics, or the reason it failed")
+    p.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
+    p.add_argument("--workers", type=_workers, metavar="N",
+                   help="worker processes (default, and at most, one per CPU)")
+    p.add_argument("--force", action="store_true", help=_FORCE_HELP)
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    # the fitting options reach the fit only when given (see _cmd_batch)
+    p.set_defaults(window=None, objective=None)
+
+
+def _simulate_options(p):
+    models = _simulated()
+    p.epilog = _models_epilog(models, two_phase=True) + _UNITS_HELP
+    p.add_argument("model", nargs="?", type=_model_name, metavar="MODEL",
+                   help=", ".join(n for n in models if "+" not in n) + ", each also as "
+                        "NAME+unloading (a two-phase model)")
+    _add_model_parameters(p, models)
+    p.add_argument("--v0", type=_speed, metavar="SPEED",
+                   help="impact speed with its unit (35kmh, 9.72m/s, 21.7mph); with --from, "
+                        "default the test's")
+    r = p.add_argument_group("a fitted model instead of the parameters")
+    r.add_argument("--from", dest="source", metavar="FILE",
+                   help="the JSON of 'crashctl fit --json' or a report's results.json: simulate "
+                        "its fitted model (at the test's impact speed unless --v0)")
+    r.add_argument("--model", dest="from_model", type=_model_name, metavar="NAME",
+                   help="which model of a report's results.json (default its best)")
+    p.add_argument("--duration", type=_duration, metavar="TIME",
+                   help="simulated time with its unit (200ms, 0.2s); default through "
+                        "separation. The crash keeps its default sampling whatever the duration")
+    p.add_argument("--samples", type=_samples, metavar="N",
+                   help=f"number of time samples (default {RESPONSE_SAMPLES}); more where the "
+                        "crash would get fewer than by default (said on stderr)")
+    p.add_argument("--plot", metavar="FILE", help="save kinematics and energies as a figure "
+                                                  "(.png, .pdf, .svg)")
+    p.add_argument("--csv", metavar="FILE",
+                   help="save time, crush, velocity, acceleration (SI) as CSV")
+    p.add_argument("--json", action="store_true", help="print one JSON object (SI units)")
+    p.add_argument("--force", action="store_true", help=_FORCE_HELP)
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
+
+
+def _convert_options(p):
+    from .models import MODELS
+
+    convertible = _convertible()
+    p.epilog = _models_epilog({n: MODELS[n] for n in convertible}) + _UNITS_HELP
+    p.add_argument("model", choices=convertible, metavar="{" + ",".join(convertible) + "}",
+                   help="the model given")
+    _add_model_parameters(p, {n: MODELS[n] for n in convertible})
+    p.add_argument("--json", action="store_true", help="print one JSON object (SI units)")
+
+
+def _paper_options(p):
+    p.add_argument("--out", metavar="DIR", help="also save the figures (PNG) into the folder DIR")
+    p.add_argument("--json", action="store_true", help="print the rows as one JSON object")
+    p.add_argument("--force", action="store_true",
+                   help="replace figures of an earlier run in DIR")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
 
 
 def build_parser():
     """The argparse parser of the ``crashctl`` command.
 
     The model choices and parameter flags come from the registry
-    `crashctl.MODELS`, so every registered model is offered.
+    `crashctl.MODELS`, so every registered model is offered. Each command's
+    options are added when the command is parsed: building the parser
+    imports no model.
 
     Examples
     --------
     >>> args = build_parser().parse_args(["simulate", "kelvin", "--k", "400kN/m", "--c", "2e4",
-    ...                                   "--m", "1500", "--v0", "15"])
-    >>> args.model, args.param_k
-    ('kelvin', '400kN/m')
+    ...                                   "--m", "1500kg", "--v0", "54kmh"])
+    >>> args.model, args.param_k, args.v0
+    ('kelvin', '400kN/m', 15.0)
     """
-    from .fitting import DEFAULT_MODELS
-
-    names = tuple(MODELS)
-    convertible = _convertible()
-    two_phase = (f"each also with {TWO_PHASE_SUFFIX} for a two-phase model (loading, then "
-                 "elastic unloading)")
     parser = _Parser(prog="crashctl", allow_abbrev=False,
                      description="Lumped-parameter vehicle crash models as python-control "
                                  "systems: crash-test reports, model fits, simulations and the "
@@ -794,101 +1329,54 @@ def build_parser():
     parser.add_argument("--version", action="version", version=f"crashctl {__version__}")
     parser.add_argument("--debug", action="store_true",
                         help="show the Python traceback of an error")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser,
+                                action=_Commands)
 
-    p = sub.add_parser("report", allow_abbrev=False, epilog=_UNITS_HELP,
-                       help="fit every model to a test and write a report folder",
-                       description=f"Read a crash test, filter (CFC {CFC:g}) and integrate it, "
-                                   "fit every model and write a report folder: summary.md, "
-                                   "results.json and PNG figures. Progress goes to stderr; "
-                                   "the report's path is printed on stdout.")
-    f = _add_data_options(p, "*")
-    f.add_argument("--models", type=_models_list, default=tuple(DEFAULT_MODELS), metavar="LIST",
-                   help="comma-separated models to fit, any of " + ", ".join(names)
-                        + f", {two_phase} (default: " + ",".join(DEFAULT_MODELS) + ")")
-    p.add_argument("--out", default="crashctl-report", metavar="DIR",
-                   help="report folder (default ./crashctl-report); an existing crashctl report "
-                        "there is replaced once the new one is complete")
-    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
-    p.set_defaults(handler=_cmd_report)
-
-    p = sub.add_parser("fit", allow_abbrev=False, epilog=_UNITS_HELP,
-                       help="fit one model to a test",
-                       description="Fit one model to a crash test and print its parameters, "
-                                   "goodness of fit and metrics.")
-    f = _add_data_options(p, "?")
-    f.add_argument("--model", type=_model_name, default=_DEFAULT_FIT_MODEL, metavar="MODEL",
-                   help="model to fit: " + ", ".join(names) + f", {two_phase} "
-                        f"(default {_DEFAULT_FIT_MODEL})")
-    f.add_argument("--mass-split", type=float, metavar="RATIO",
-                   help="a model with two masses only: the first mass's share of the total, "
-                        "fitted when not given")
-    p.add_argument("--json", action="store_true",
-                   help="print one JSON object (SI units) instead of the text report")
-    p.add_argument("-v", "--verbose", action="store_true",
-                   help="progress lines on stderr (reading, filtering)")
-    p.set_defaults(handler=_cmd_fit, quiet=False)
-
-    p = sub.add_parser("batch", allow_abbrev=False, epilog=_UNITS_HELP,
-                       help="fit one model to every test in folders, in parallel",
-                       description="Fit one model to many crash tests (every NHTSA or ISO-MME "
-                                   "test folder, .EV5, .mme, .zip or .csv in the folders given) "
-                                   "on a process pool and write one row per test to a CSV table. "
-                                   "A test that fails is a row with the reason; the batch goes on.")
-    p.add_argument("paths", nargs="+", metavar="FOLDER", help="folders of tests, or test files")
-    f = _add_data_options(p, None)
-    f.add_argument("--model", type=_model_name, default=_DEFAULT_FIT_MODEL, metavar="MODEL",
-                   help=f"model to fit (default {_DEFAULT_FIT_MODEL}; {TWO_PHASE_SUFFIX} for a "
-                        "two-phase model)")
-    p.add_argument("--out", default="results.csv", metavar="FILE",
-                   help="CSV table to write (default results.csv)")
-    p.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
-    p.add_argument("--workers", type=int, metavar="N",
-                   help="worker processes (default one per core)")
-    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
-    # the fitting options reach the fit only when given (see _cmd_batch)
-    p.set_defaults(handler=_cmd_batch, window=None, objective=None)
-
-    p = sub.add_parser("simulate", allow_abbrev=False, epilog=_models_epilog(names) + _UNITS_HELP,
-                       help="crash response of a model with given parameters",
-                       description="Exact crash response of a model at impact speed --v0: "
-                                   "poles, kinematics and metrics.")
-    p.add_argument("model", type=_lti_model_name, metavar="MODEL", help=", ".join(names))
-    _add_model_parameters(p, names)
-    p.add_argument("--v0", type=_speed, required=True, metavar="SPEED",
-                   help="impact speed (35kmh, or m/s without a unit)")
-    p.add_argument("--duration", type=_duration, metavar="TIME",
-                   help="simulated time (s, or 200ms); default through separation")
-    p.add_argument("--samples", type=int, metavar="N", help="number of time samples (default 2001)")
-    p.add_argument("--plot", metavar="FILE", help="save kinematics and energies as a figure "
-                                                  "(.png, .pdf, .svg)")
-    p.add_argument("--csv", metavar="FILE", help="save time, crush, velocity, acceleration (SI) as CSV")
-    p.add_argument("--json", action="store_true", help="print one JSON object (SI units)")
-    p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
-    p.set_defaults(handler=_cmd_simulate)
-
-    p = sub.add_parser("convert", allow_abbrev=False,
-                       epilog=_models_epilog(convertible) + _UNITS_HELP,
-                       help="a dynamically equivalent model (the same transfer function)",
-                       description="Convert a model into its dynamically equivalent model of "
-                                   "another structure (the same transfer function; for the "
-                                   "paper's hybrids its eqs. (7)–(9)).")
-    p.add_argument("model", choices=convertible, metavar="{" + ",".join(convertible) + "}",
-                   help="the model given")
-    _add_model_parameters(p, convertible)
-    p.add_argument("--json", action="store_true", help="print one JSON object (SI units)")
-    p.set_defaults(handler=_cmd_convert, quiet=False)
-
-    p = sub.add_parser("paper", allow_abbrev=False,
-                       help="reproduce the seed paper's model results",
-                       description="Recompute the seed paper's model results (Tables 1, 3, 4, "
-                                   "the two-mass example) and print them beside the paper's "
-                                   "own values.")
-    p.add_argument("--out", metavar="DIR", help="also save the figures (PNG) into DIR")
-    p.add_argument("--json", action="store_true", help="print the rows as one JSON object")
-    p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
-    p.set_defaults(handler=_cmd_paper)
+    sub.add_parser("report", allow_abbrev=False, epilog=_UNITS_HELP, populate=_report_options,
+                   help="fit every model to a test and write a report folder",
+                   description=f"Read a crash test, filter (CFC {CFC:g}) and integrate it, "
+                               "fit every model and write a report folder: summary.md, "
+                               "results.json and PNG figures. Progress goes to stderr; "
+                               "the report's path is printed on stdout.",
+                   ).set_defaults(handler=_cmd_report)
+    sub.add_parser("fit", allow_abbrev=False, epilog=_UNITS_HELP, populate=_fit_options,
+                   help="fit one model to a test",
+                   description="Fit one model to a crash test and print its parameters, "
+                               "goodness of fit and metrics.",
+                   ).set_defaults(handler=_cmd_fit)
+    sub.add_parser("batch", allow_abbrev=False, populate=_batch_options,
+                   help="fit one model to every test in folders, in parallel",
+                   description="Fit one model to many crash tests (every NHTSA test folder, "
+                               ".EV5 or TSV download, ISO-MME test, .zip or CSV/TSV table in "
+                               "the folders given and their subfolders, and the tests a "
+                               "--manifest lists) on a process pool and write one row per test "
+                               "to a CSV table. A test that fails is a row with the reason; "
+                               "the batch goes on, also when a worker process dies (its tests "
+                               "are tried once more, alone).",
+                   epilog="Exit status: 0 when every test was fitted; 1 when some failed (the "
+                          "table's error column says why); 2 when none could be fitted or the "
+                          "request is wrong; 130 when interrupted (Ctrl-C: the finished rows "
+                          "are written, the others marked interrupted). " + _UNITS_HELP,
+                   ).set_defaults(handler=_cmd_batch)
+    sub.add_parser("simulate", allow_abbrev=False, populate=_simulate_options,
+                   help="crash response of a model with given parameters",
+                   description="Exact crash response of a model at impact speed --v0: "
+                               "poles, kinematics and metrics; of a two-phase model "
+                               "(NAME+unloading) also the unloading law; or of a fitted model "
+                               "(--from results.json).",
+                   ).set_defaults(handler=_cmd_simulate)
+    sub.add_parser("convert", allow_abbrev=False, populate=_convert_options,
+                   help="a dynamically equivalent model (the same transfer function)",
+                   description="Convert a model into its dynamically equivalent model of "
+                               "another structure (the same transfer function; for the "
+                               "paper's hybrids its eqs. (7)–(9)).",
+                   ).set_defaults(handler=_cmd_convert, quiet=False)
+    sub.add_parser("paper", allow_abbrev=False, populate=_paper_options,
+                   help="reproduce the seed paper's model results",
+                   description="Recompute the seed paper's model results (Tables 1, 3, 4, "
+                               "the two-mass example) and print them beside the paper's "
+                               "own values.",
+                   ).set_defaults(handler=_cmd_paper)
     parser.commands = tuple(sub.choices)
     return parser
 
@@ -903,7 +1391,8 @@ def main(argv=None, *, stdout=None, stderr=None):
     A `crashctl.CrashctlError`, an `OSError` or a `ValueError` (a bad file,
     value or option) is printed as one line ``crashctl: error: ...`` and
     gives status 2; any other exception is a bug and propagates with its
-    traceback.
+    traceback. ``batch`` exits with 1 when some of its tests failed; Ctrl-C
+    gives 130.
 
     Parameters
     ----------
@@ -917,7 +1406,7 @@ def main(argv=None, *, stdout=None, stderr=None):
     >>> import io
     >>> out = io.StringIO()
     >>> main(["convert", "hybrid2", "--k1", "13632", "--k2", "597660", "--c", "18665",
-    ...       "--m", "873", "--json"], stdout=out)
+    ...       "--m", "873kg", "--json"], stdout=out)
     0
     >>> import json
     >>> round(json.loads(out.getvalue())["to"]["parameters"]["k1"])
