@@ -791,3 +791,17 @@ def test_corrupted_files_raise_only_crash_data_error(tmp_path_factory, data, whi
 def test_channel_info_survives_reading():
     p = read_nhtsa(DATA, 95)
     assert isinstance(p.channel, ChannelInfo) and p.channel.name == "TOP OF ENGINE X"
+
+
+def test_tsv_channels_without_a_spec_average_like_ev5_channels(tmp_path):
+    # a TSV download: channel files only, no EV5 specification
+    for curve in (93, 94):
+        src = datasets.path() / f"v10146.{curve:03d}"
+        (tmp_path / f"v10146tsv.{curve:03d}").write_bytes(src.read_bytes())
+    both = read_nhtsa(tmp_path, [93, 94], average=True, v0=15.86, mass=1719.0)
+    one = read_nhtsa(tmp_path, [93, 94], v0=15.86, mass=1719.0)
+    ev5 = read_nhtsa(datasets.path(), [93, 94], average=True)
+    np.testing.assert_allclose(both.acceleration, ev5.acceleration, rtol=1e-12, atol=1e-12)
+    assert one.channel.code == "093" and both.channel.code == "093+094"
+    with pytest.raises(CrashDataError, match="give curve numbers"):
+        read_nhtsa(tmp_path, "crossmember")

@@ -369,12 +369,21 @@ def read_nhtsa(path, channel=None, *, average=False, v0=None, mass=None, unit=No
         if specs:
             spec_path = specs[0]
         else:
-            curve = _plain_curve(channel, path)
-            hits = [p for p in _listdir(path) if p.is_file() and _channel_curve(p) == curve]
-            if not hits:
-                raise CrashDataError(f"no .EV5 specification and no file for channel "
-                                     f"{curve:03d} in the folder", path)
-            channel_file = hits[0]
+            # a TSV download has no spec: channels by curve number, averaged like EV5 ones
+            curves = [_plain_curve(c, path) for c in
+                      (channel if isinstance(channel, (list, tuple)) else [channel])]
+            files = []
+            for curve in sorted(dict.fromkeys(curves)):
+                hits = [p for p in _listdir(path) if p.is_file() and _channel_curve(p) == curve]
+                if not hits:
+                    raise CrashDataError(f"no .EV5 specification and no file for channel "
+                                         f"{curve:03d} in the folder", path)
+                files.append(hits[0])
+            if not average:
+                files = files[:1]
+            pulses = [_bare_channel(f, v0=v0, mass=mass, unit="g" if unit is None else unit)
+                      for f in files]
+            return pulses[0] if len(pulses) == 1 else _mean_pulse(pulses)
     elif path.suffix.lower() == ".ev5":
         spec_path = path
     else:
@@ -429,7 +438,7 @@ def _plain_curve(channel, path):
         raise CrashDataError("no .EV5 specification here, so the channel must be given "
                              "by curve number (channel=93)", path)
     raise CrashDataError(f"no .EV5 specification here, so channel={channel!r} cannot be "
-                         f"looked up by description; give a curve number", path)
+                         f"looked up by description; give curve numbers", path)
 
 
 def _bare_channel(path, *, v0, mass, unit):
