@@ -19,11 +19,7 @@ __all__ = ["path", "nhtsa_10146", "camry_9692", "camry_8545"]
 
 
 def path():
-    """The folder holding the NHTSA 10146 files (``v10146.EV5``, ``v10146.093``, ...).
-
-    The files are found with `importlib.resources`, so this works from an
-    installed wheel too; if the package is not on the file system (a zip
-    import) they are copied once to a temporary folder.
+    """The folder holding the NHTSA 10146 files (see `crashctl.io.builtin.folder`).
 
     Returns
     -------
