@@ -26,7 +26,14 @@ _EXPORTS = {
     "ModelError": "errors",
     "cfc_filter": "filters", "cfc_magnitude": "filters",
     "Comparison": "fitting", "FitResult": "fitting", "GoodnessOfFit": "fitting",
-    "compare": "fitting", "fit": "fitting",
+    "compare": "fitting", "fit": "fitting", "FitFailure": "fitting",
+    "fit_speeds": "fitting", "SpeedFit": "fitting",
+    "collide": "collision", "RIGID_BARRIER": "collision", "CollisionResponse": "collision",
+    "CollisionSystem": "collision", "VehicleResponse": "collision",
+    "collision_metrics": "collision", "CollisionMetrics": "collision",
+    "VehicleMetrics": "collision",
+    "load_model": "models.serialize", "save_model": "models.serialize",
+    "PlausibilityWarning": "plausibility",
     "Kinematics": "kinematics",
     "CrashMetrics": "metrics", "crash_metrics": "metrics",
     "ChannelInfo": "pulse", "Pulse": "pulse",
@@ -40,7 +47,11 @@ _BEFORE_MODELS = ["datasets", "models", "BatchResult", "fit_many", "CrashctlErro
                   "Comparison", "FitResult", "GoodnessOfFit", "compare", "fit", "Kinematics",
                   "CrashMetrics", "crash_metrics"]
 _AFTER_MODELS = ["ChannelInfo", "Pulse", "read_csv", "read_mme", "read_nhtsa", "write_mme",
-                 "SweepResult", "sweep", "G0", "g_to_ms2", "kmh", "ms2_to_g", "to_kmh"]
+                 "SweepResult", "sweep", "G0", "g_to_ms2", "kmh", "ms2_to_g", "to_kmh",
+                 "FitFailure", "fit_speeds", "SpeedFit", "collide", "RIGID_BARRIER",
+                 "CollisionResponse", "CollisionSystem", "VehicleResponse", "collision_metrics",
+                 "CollisionMetrics", "VehicleMetrics", "load_model", "save_model",
+                 "PlausibilityWarning"]
 
 
 class _Package(types.ModuleType):

@@ -36,8 +36,9 @@ def pngs(folder):
 
 def test_every_example_is_tested():
     scripts = sorted(p.name for p in EXAMPLES.glob("*.py"))
-    assert scripts == ["design_study.py", "fit_nhtsa_10146.py", "hybrid_pole_zero_bode.py",
-                       "reproduce_paper.py"]
+    # compatibility.py is run by tests/test_collision.py
+    assert scripts == ["compatibility.py", "design_study.py", "fit_nhtsa_10146.py",
+                       "hybrid_pole_zero_bode.py", "reproduce_paper.py"]
 
 
 def test_reproduce_paper(tmp_path):

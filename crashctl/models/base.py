@@ -195,6 +195,28 @@ class CrashModel:
                              f"its parameters are {', '.join(self.parameter_names())}")
         return dataclasses.replace(self, **changes)
 
+    def to_json(self, indent=2):
+        """The model as JSON: its registered name and parameters (`crashctl.load_model` reads it).
+
+        Parameters
+        ----------
+        indent : int or None, optional
+            Indentation of the JSON text.
+
+        Returns
+        -------
+        str
+
+        Examples
+        --------
+        >>> from crashctl import Kelvin, load_model
+        >>> load_model(Kelvin(k=4e5, c=2e4, m=1500.0).to_json()) == Kelvin(k=4e5, c=2e4, m=1500.0)
+        True
+        """
+        from .serialize import to_json
+
+        return to_json(self, indent=indent)
+
     @property
     def total_mass(self):
         """Total mass [kg]."""

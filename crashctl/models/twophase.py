@@ -196,6 +196,22 @@ class TwoPhase:
     def total_mass(self):
         return self.loading.total_mass
 
+    def to_json(self, indent=2):
+        """The two-phase model as JSON (`crashctl.load_model` reads it).
+
+        Parameters
+        ----------
+        indent : int or None, optional
+            Indentation of the JSON text.
+
+        Returns
+        -------
+        str
+        """
+        from .serialize import to_json
+
+        return to_json(self, indent=indent)
+
     def parameter_specs(self):
         """The loading law's declared parameters, then the unloading law's ``k_u``, ``x_p``."""
         return (*self.loading.parameter_specs(),
