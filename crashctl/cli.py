@@ -767,8 +767,15 @@ def _cmd_fit(args, out, err, progress, argv):
 
     _announce_compiling(args, err)
     pulse, source = _load(args, args.file, progress if args.verbose else (lambda msg: None))
+    if args.save:
+        _check_output(args.save, "--save", force=args.force, inputs=[args.file])
     result = fit(args.model, pulse, window=args.window, objective=args.objective,
                  mass_split=args.mass_split)
+    if args.save:
+        from .io.atomic import write_text
+
+        write_text(args.save, result.model.to_json() + "\n")
+        progress(f"saved the fitted model to {args.save}")
     if args.json:
         print(_json(_fit_dict(result, pulse, source)), file=out)
     else:
@@ -1226,6 +1233,78 @@ def _fit_options(p):
                    help="progress lines on stderr (reading, filtering)")
     p.add_argument("-q", "--quiet", action="store_true",
                    help="no line on stderr when the kernels are compiled first")
+    p.add_argument("--save", metavar="FILE",
+                   help="also write the fitted model as JSON (for crashctl collide, "
+                        "crashctl.load_model)")
+    p.add_argument("--force", action="store_true", help="replace an existing --save file")
+
+
+def _collide_options(p):
+    p.add_argument("a", metavar="A", help="the striking vehicle: a model file (crashctl fit "
+                                          "--save)")
+    p.add_argument("b", metavar="B", help="the struck vehicle: a model file, or 'barrier' for "
+                                          "a rigid, immovable barrier")
+    p.add_argument("--v-a", type=_speed, required=True, metavar="SPEED",
+                   help="A's speed toward B (with a unit, e.g. 48.5kmh)")
+    p.add_argument("--v-b", type=_quantity("speed", positive=False), default=0.0,
+                   metavar="SPEED", help="B's speed toward A (default 0: B at rest)")
+    p.add_argument("--mass-a", type=_mass, metavar="MASS", help="put A's structure into a car "
+                                                                "of this mass")
+    p.add_argument("--mass-b", type=_mass, metavar="MASS", help="the same for B")
+    p.add_argument("--json", action="store_true", help="print one JSON object (SI units)")
+    p.add_argument("-q", "--quiet", action="store_true",
+                   help="no line on stderr when the kernels are compiled first")
+
+
+def _cmd_collide(args, out, err, progress, argv):
+    from .collision import RIGID_BARRIER, collide
+    from .models.serialize import load_model
+
+    def vehicle(path, mass, which):
+        if path.strip().lower() == "barrier":
+            if mass is not None:
+                raise ValueError(f"--mass-{which}: a rigid barrier has no mass")
+            return RIGID_BARRIER
+        if not Path(path).is_file():
+            raise ValueError(f"{path}: no such model file (write one with crashctl fit --save)")
+        model = load_model(Path(path))
+        if mass is None:
+            return model
+        masses = model.parameters_with_role("mass") if hasattr(model, "parameters_with_role") \
+            else model.loading.parameters_with_role("mass")
+        if len(masses) != 1:
+            raise ValueError(f"--mass-{which}: {path} has {len(masses)} masses; give a model "
+                             "with one")
+        return model.replace(**{masses[0]: mass})
+
+    _announce_compiling(args, err)
+    a, b = vehicle(args.a, args.mass_a, "a"), vehicle(args.b, args.mass_b, "b")
+    r = collide(a, b, args.v_a, args.v_b)
+    summary = {"closing_speed": r.closing_speed, "restitution": r.restitution,
+               "time_of_common_velocity": r.time_of_common_velocity,
+               "max_mutual_crush": r.max_mutual_crush, "energy_absorbed": r.energy_absorbed,
+               "energy_dissipated": r.energy_dissipated}
+    sides = {}
+    for name, side in (("a", r.a), ("b", r.b)):
+        if side is None:
+            continue
+        sides[name] = {"delta_v": side.delta_v, "peak_deceleration": side.peak_deceleration,
+                       "max_crush": side.max_crush, "absorbed_energy": side.absorbed_energy,
+                       "equivalent_barrier_speed": side.equivalent_barrier_speed}
+    if args.json:
+        print(_json({**summary, **sides}), file=out)
+        return 0
+    print(f"closing speed {r.closing_speed * 3.6:.4g} km/h, restitution {r.restitution:.4g}, "
+          f"common velocity at {1e3 * r.time_of_common_velocity:.4g} ms, maximum mutual crush "
+          f"{r.max_mutual_crush:.4g} m", file=out)
+    print(f"crush energy ΔE {r.energy_absorbed / 1e3:.4g} kJ, dissipated ΔE′ "
+          f"{r.energy_dissipated / 1e3:.4g} kJ", file=out)
+    for name, d in sides.items():
+        print(f"vehicle {name.upper()}: ΔV {d['delta_v'] * 3.6:.4g} km/h, peak deceleration "
+              f"{d['peak_deceleration'] / 9.80665:.4g} g, crush {d['max_crush']:.4g} m, energy "
+              f"{d['absorbed_energy'] / 1e3:.4g} kJ, EBS {d['equivalent_barrier_speed'] * 3.6:.4g} "
+              "km/h", file=out)
+    return 0
 
 
 def _batch_options(p):
@@ -1371,6 +1450,13 @@ def build_parser():
                                "another structure (the same transfer function; for the "
                                "paper's hybrids its eqs. (7)–(9)).",
                    ).set_defaults(handler=_cmd_convert, quiet=False)
+    sub.add_parser("collide", allow_abbrev=False, populate=_collide_options,
+                   help="predict a head-on collision of two fitted vehicles",
+                   description="Predict a head-on collision of two vehicles from their models "
+                               "(crashctl fit --save): closing speed, restitution, crush "
+                               "energy and, for each vehicle, ΔV, peak deceleration, crush, "
+                               "energy share and equivalent barrier speed.",
+                   epilog=_UNITS_HELP).set_defaults(handler=_cmd_collide)
     sub.add_parser("paper", allow_abbrev=False, populate=_paper_options,
                    help="reproduce the seed paper's model results",
                    description="Recompute the seed paper's model results (Tables 1, 3, 4, "

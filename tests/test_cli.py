@@ -931,3 +931,31 @@ def test_batch_ctrl_c_writes_the_finished_rows(tmp_path):
     assert len(rows) == 8 and rows[0]["status"] == "ok"
     assert {r["status"] for r in rows[1:]} <= {"ok", "interrupted"} and rows[-1]["status"] == "interrupted"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out.csv", "tests"]
+
+
+def test_fit_saves_a_model_that_collide_reads(tmp_path):
+    model_file = tmp_path / "camry.json"
+    status, out, err = run("fit", "builtin", "--model", "kelvin", "--save", model_file, "-q")
+    assert status == 0
+    model = cc.load_model(model_file)
+    assert isinstance(model, cc.Kelvin)
+    status, out, err = run("fit", "builtin", "--model", "kelvin", "--save", model_file, "-q")
+    assert_one_line_error(status, out, err, "exists; add --force")
+    status, out, err = run("collide", model_file, model_file, "--v-a", "40kmh", "--v-b", "40kmh",
+                           "--mass-b", "2578.5kg", "--json")
+    assert status == 0, err
+    data = json.loads(out)
+    expected = cc.collide(model, model.replace(m=2578.5), cc.kmh(40), cc.kmh(40))
+    assert close(data["restitution"], expected.restitution)
+    assert close(data["a"]["absorbed_energy"], expected.a.absorbed_energy)
+    # the same structure in both cars: one force, equal crush, equal shares of the energy
+    assert close(data["a"]["absorbed_energy"] / data["energy_absorbed"], 0.5, rel=1e-6)
+    status, out, err = run("collide", model_file, "barrier", "--v-a", "57.09kmh")
+    assert status == 0 and "vehicle A" in out and "vehicle B" not in out
+
+
+def test_collide_refuses_what_it_cannot_do(tmp_path):
+    status, out, err = run("collide", tmp_path / "none.json", "barrier", "--v-a", "40kmh")
+    assert_one_line_error(status, out, err, "no such model file")
+    status, out, err = run("collide", "barrier", "barrier", "--v-a", "40")
+    assert_one_line_error(status, out, err, "has no unit")
