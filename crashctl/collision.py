@@ -174,7 +174,8 @@ class _Vehicle:
             stage = _Stage("rigid", np.zeros((self.n, self.n)), o, np.array([self.vel]), [], [])
             return stage, dict(C=crush, F_m=force, k_u=np.inf, x_p=crush, plastic_work=stored)
         if self.unloads == "structure":
-            k_u, x_p = _resolve_law(model.k_u, model.x_p, crush, force, stored, where)
+            k_u, x_p = _resolve_law(model.k_u, model.x_p, crush, force, stored, where,
+                                    elastic=model.elastic)
             ci = int(np.argmax(np.abs(self.cr)))
             A = np.zeros((self.n, self.n))
             A[ci, self.vel] = 1.0 / self.cr[ci]
@@ -189,7 +190,7 @@ class _Vehicle:
             front = unloading_of(law)
             x1 = float(z[0])
             k_u, x_p = _resolve_law(model.k_u, model.x_p, x1, force, 0.5 * law.k1 * x1 ** 2,
-                                    f"the front crush x1 at {where}")
+                                    f"the front crush x1 at {where}", elastic=model.elastic)
             coupling_row = np.array([-1.0, 0.0, 1.0, 0.0])
             stage = _Stage("unloading", front.unloading_matrix(k_u),
                            np.array([x_p, 0.0, x_p, 0.0]), np.arange(4),

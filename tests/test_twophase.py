@@ -324,3 +324,31 @@ def test_a_template_is_a_family_to_fit():
         template.replace(k=1e5)
     with pytest.raises(ValueError, match="model family to fit"):
         cc.TwoPhase(cc.Kelvin, k_u=1e6)
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_purely_elastic_unloading_returns_the_stored_energy_for_every_loading_law(name):
+    law = example(name)
+    car = cc.TwoPhase.purely_elastic(law)
+    r = car.crash(V0)
+    s = r.switch
+    assert s["x_p"] >= 0
+    # the returned energy is exactly what the loading law's springs hold at maximum crush
+    if law.unloads == "structure":
+        stored = law.crash(V0, t=[0.0, s["t_m"]]).stored_energy[-1]
+        assert r.returned_energy == pytest.approx(stored, rel=1e-9)
+        # and the force is continuous at the switch
+        assert s["k_u"] * (s["C"] - s["x_p"]) == pytest.approx(s["F_m"], rel=1e-9)
+    assert 0 < r.restitution <= 1
+    assert cc.load_model(car.to_json()) == car
+    assert repr(car).endswith("elastic)")
+
+
+def test_purely_elastic_keeps_a_spring_mass_elastic_and_a_kelvin_at_its_secant():
+    assert cc.TwoPhase.purely_elastic(cc.SpringMass(k=4e5, m=1500.0)).crash(V0).restitution == 1.0
+    kelvin = cc.Kelvin(k=4e5, c=2e4, m=1500.0)
+    s = cc.TwoPhase.purely_elastic(kelvin).switch(V0)
+    assert s["x_p"] == pytest.approx(0.0, abs=1e-12)
+    assert s["k_u"] == pytest.approx(s["F_m"] / s["C"], rel=1e-9)
+    with pytest.raises(cc.ModelError, match="sets k_u and x_p itself"):
+        cc.TwoPhase(kelvin, k_u=1e6, elastic=True)

@@ -38,7 +38,7 @@ FORMAT = "crashctl-model"
 #: the version of the format this module writes (and the newest it reads)
 VERSION = 1
 
-_KEYS = {"format", "version", "model", "parameters", "units", "plastic"}
+_KEYS = {"format", "version", "model", "parameters", "units", "plastic", "elastic"}
 _TWO_PHASE_UNITS = {"k_u": ROLES["stiffness"], "x_p": "m"}
 
 
@@ -83,6 +83,9 @@ def to_dict(model):
         if model.plastic:
             out["parameters"].update(k_u=None, x_p=None)
             out["plastic"] = True
+        if model.elastic:
+            out["parameters"].update(k_u=None, x_p=None)
+            out["elastic"] = True
     elif isinstance(model, type) and issubclass(model, CrashModel) and model.name:
         out["model"] = model.name
         out["parameters"] = None
@@ -160,7 +163,7 @@ def from_dict(data, where="model"):
     data : dict
         ``model`` (a registered name, ``"<name>+unloading"``) and
         ``parameters`` (name → value in SI units, or None for a template or
-        class), optionally ``format``, ``version``, ``units``, ``plastic``.
+        class), optionally ``format``, ``version``, ``units``, ``plastic``, ``elastic``.
     where : str, optional
         What to call the source in messages (a file name).
 
@@ -201,6 +204,12 @@ def from_dict(data, where="model"):
     plastic = data.get("plastic", False)
     if not isinstance(plastic, bool):
         raise ModelError(f"{where}: 'plastic' must be true or false, got {plastic!r}")
+    elastic = data.get("elastic", False)
+    if not isinstance(elastic, bool):
+        raise ModelError(f"{where}: 'elastic' must be true or false, got {elastic!r}")
+    if elastic and not two_phase:
+        raise ModelError(f"{where}: only a two-phase model ('{cls.name}{TWO_PHASE_SUFFIX}') "
+                         "can be purely elastic")
     if plastic and not two_phase:
         raise ModelError(f"{where}: only a two-phase model ('{cls.name}{TWO_PHASE_SUFFIX}') "
                          "can be plastic")
@@ -245,6 +254,11 @@ def from_dict(data, where="model"):
             if values.get("k_u") is not None or values.get("x_p") is not None:
                 raise ModelError("a plastic model has no unloading law: give k_u and x_p null")
             return TwoPhase.purely_plastic(law)
+        if elastic:
+            if values.get("k_u") is not None or values.get("x_p") is not None:
+                raise ModelError("a purely elastic model sets its unloading law itself: give "
+                                 "k_u and x_p null")
+            return TwoPhase.purely_elastic(law)
         return TwoPhase(law, k_u=values.get("k_u"), x_p=values.get("x_p"))
     except (ModelError, TypeError) as exc:
         raise ModelError(f"{where}: {name}: {exc}") from None

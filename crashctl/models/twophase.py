@@ -40,13 +40,20 @@ from .registry import MODELS, TWO_PHASE_SUFFIX
 __all__ = ["TwoPhase", "TwoPhaseResponse"]
 
 
-def _resolve_law(k_u, x_p, crush, force, stored, what):
+def _resolve_law(k_u, x_p, crush, force, stored, what, elastic=False):
     """The unloading law (k_u, x_p) from the one(s) given and force continuity, validated.
 
     `crush` and `force` are the unloading element's deflection and force at
     the switch, `stored` the energy its loading spring holds there; `what`
-    names that deflection in the messages.
+    names that deflection in the messages. `elastic`: the law that continues
+    the force and returns all of `stored` (see `TwoPhase.purely_elastic`).
     """
+    if elastic:
+        if not (force > 0 and stored > 0):
+            raise ModelError(f"the force ({force:.6g} N) and stored energy ({stored:.6g} J) at "
+                             f"{what} leave no elastic unloading")
+        # ½ k_u (C − x_p)² = S and k_u (C − x_p) = F_m
+        return force ** 2 / (2 * stored), max(crush - 2 * stored / force, 0.0)
     if x_p is not None and not x_p < crush:
         raise ModelError(f"x_p = {x_p:g} m must lie below {what} = {crush:.6g} m")
     if k_u is None:
@@ -103,10 +110,11 @@ class TwoPhase:
     k_u: float | None = None
     x_p: float | None = None
     plastic: bool = False
+    elastic: bool = False
 
     def __post_init__(self):
         if self.is_template:
-            if self.k_u is not None or self.x_p is not None or self.plastic:
+            if self.k_u is not None or self.x_p is not None or self.plastic or self.elastic:
                 raise ModelError(f"TwoPhase({self.loading.__name__}) is a model family to fit; "
                                  "an unloading law needs a loading model with its parameters")
             return
@@ -114,7 +122,10 @@ class TwoPhase:
             raise TypeError(f"loading must be a crashctl model or model class, "
                             f"got {type(self.loading).__name__}")
         self._unloading.validate(self)
-        if self.plastic:
+        if self.elastic and (self.plastic or self.k_u is not None or self.x_p is not None):
+            raise ModelError("purely elastic unloading sets k_u and x_p itself; give neither, "
+                             "and not plastic")
+        if self.plastic or self.elastic:
             return
         if self.k_u is None and self.x_p is None:
             raise ModelError("give k_u (N/m) or x_p (m), or both; the one left out follows "
@@ -139,14 +150,32 @@ class TwoPhase:
 
     @classmethod
     def purely_elastic(cls, loading):
-        """Unloading to zero crush with force continuity (x_p = 0, k_u = F_m / C).
+        """Unloading that returns all the energy the loading law's springs hold at maximum crush.
+
+        The unloading line continues the force F_m at maximum crush and gives
+        back the stored energy S: k_u = F_m² / (2 S), x_p = C − 2 S / F_m. For
+        a loading law whose force at maximum crush is all spring (spring-mass,
+        Kelvin: the velocity is zero there) that is x_p = 0 and the secant
+        F_m / C, so a spring-mass loading law keeps e = 1; where a damper has
+        stroked (Maxwell, the hybrids, Burgers) the stroke stays as the
+        permanent crush, and the rebound carries exactly the stored energy.
 
         Parameters
         ----------
         loading : CrashModel
             The loading law.
+
+        Examples
+        --------
+        >>> import crashctl as cc
+        >>> car = cc.TwoPhase.purely_elastic(cc.Maxwell(k=1e6, c=6e4, m=1500.0))
+        >>> r = car.crash(15.0)
+        >>> t_m = r.metrics.time_of_max_crush
+        >>> stored = car.loading.crash(15.0, t=[0.0, t_m]).stored_energy[-1]
+        >>> bool(abs(r.returned_energy - stored) < 1e-6 * stored)
+        True
         """
-        return cls(loading, x_p=0.0)
+        return cls(loading, elastic=True)
 
     @property
     def is_template(self):
@@ -228,7 +257,7 @@ class TwoPhase:
     def __repr__(self):
         if self.is_template:
             return f"TwoPhase({self.loading.__name__})"
-        law = "plastic" if self.plastic else ", ".join(
+        law = "plastic" if self.plastic else "elastic" if self.elastic else ", ".join(
             f"{k}={v:.6g}" for k, v in (("k_u", self.k_u), ("x_p", self.x_p)) if v is not None)
         return f"TwoPhase({self.loading!r}, {law})"
 
@@ -509,7 +538,8 @@ class _WholeStructure(_Unloading):
             return dict(t_m=t_m, C=C, F_m=F_m, k_u=np.inf, x_p=C, omega_u=np.inf, t_sep=t_m,
                         v_rebound=0.0)
         k_u, x_p = _resolve_law(model.k_u, model.x_p, C, F_m, s["stored"],
-                                f"the maximum crush C of the loading law at v0 = {v0:g} m/s")
+                                f"the maximum crush C of the loading law at v0 = {v0:g} m/s",
+                                elastic=model.elastic)
         w = np.sqrt(k_u / model.m)
         return dict(t_m=t_m, C=C, F_m=F_m, k_u=k_u, x_p=x_p, omega_u=w,
                     t_sep=t_m + np.pi / (2 * w), v_rebound=-(C - x_p) * w)
@@ -708,7 +738,8 @@ class _FrontElement(_Unloading):
         t_m, C, z_m, x1m, F_m, stored = (s[k] for k in ("t_m", "C", "z_m", "deflection", "F_m",
                                                          "stored"))
         k_u, x_p = _resolve_law(model.k_u, model.x_p, x1m, F_m, stored,
-                                f"the front crush x1 at the maximum crush of m2 (v0 = {v0:g} m/s)")
+                                f"the front crush x1 at the maximum crush of m2 (v0 = {v0:g} m/s)",
+                                elastic=model.elastic)
         A_u, off, tau_s, z_s = self.unloading_law(z_m, k_u, x_p)
         t_sep = t_m + tau_s
         v_reb = (tm.m1 * z_s[1] + tm.m2 * z_s[3]) / self.M
