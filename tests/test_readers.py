@@ -805,3 +805,26 @@ def test_tsv_channels_without_a_spec_average_like_ev5_channels(tmp_path):
     assert one.channel.code == "093" and both.channel.code == "093+094"
     with pytest.raises(CrashDataError, match="give curve numbers"):
         read_nhtsa(tmp_path, "crossmember")
+
+
+@pytest.mark.parametrize("header, kwargs, match", [
+    ("time [s],acceleration [m/s^2]", {}, r"states its unit as 'm/s\^2', but it is read in 'g'"),
+    ("time [ms],acceleration [g]", {}, r"states its unit as 'ms', but it is read in 's'"),
+    ("time (s),acceleration (g)", {"unit": "m/s2"}, "give unit='g'"),
+])
+def test_a_header_unit_that_contradicts_the_reading_is_refused(tmp_path, header, kwargs, match):
+    f = tmp_path / "pulse.csv"
+    f.write_text(header + "\n0.000,0.0\n0.001,-2.0\n0.002,-4.0\n")
+    with pytest.raises(CrashDataError, match=match):
+        read_csv(f, v0=10.0, **kwargs)
+
+
+def test_a_header_unit_that_agrees_is_read():
+    import tempfile
+    from pathlib import Path
+
+    with tempfile.TemporaryDirectory() as tmp:
+        f = Path(tmp) / "pulse.csv"
+        f.write_text("time [ms],acceleration [m/s^2]\n0,0.0\n1,-2.0\n2,-4.0\n")
+        p = read_csv(f, unit="m/s^2", time_unit="ms", v0=10.0)
+        assert p.dt == pytest.approx(1e-3) and p.acceleration[1] == -2.0

@@ -12,8 +12,9 @@ import numpy as np
 
 from ..errors import CrashDataError
 from ..pulse import ChannelInfo, Pulse
-from .common import (_accel_factor, _check_samples, _check_time, _is_number, _lines, _number,
-                     _read_text, _split, _time_factor, _user_quantity)
+from .common import (_ACCEL_UNITS, _TIME_UNITS, _accel_factor, _check_samples, _check_time,
+                     _is_number, _lines, _number, _read_text, _split, _time_factor, _unit_key,
+                     _user_quantity)
 
 __all__ = ["read_csv"]
 
@@ -49,6 +50,22 @@ def _column(spec, header, path, what):
         if re.fullmatch(rf"{re.escape(want)}\s*[\[(].*[\])]", n):
             return i
     raise CrashDataError(f"no {what} column {spec!r}; the header has {names}", path, 1)
+
+
+def _check_header_unit(name, factor, units, option, given, path, lineno):
+    """Refuse a column whose header states a unit other than the one it is read in.
+
+    A header such as ``acceleration [m/s^2]`` or ``time (ms)`` says what the
+    numbers are; read in another unit they would be off by 9.81 or 1000.
+    """
+    match = re.search(r"[\[(]\s*([^\])]+?)\s*[\])]\s*$", name.strip().strip('"').strip("'"))
+    if match is None:
+        return
+    stated = units.get(_unit_key(match.group(1)))
+    if stated is not None and not np.isclose(stated, factor):
+        raise CrashDataError(f"the column {name.strip()!r} states its unit as "
+                             f"{match.group(1)!r}, but it is read in {given!r}; give "
+                             f"{option}={match.group(1)!r}", path, lineno)
 
 
 def read_csv(path, *, time="time", acceleration="acceleration", unit="g", time_unit="s",
@@ -123,6 +140,10 @@ def read_csv(path, *, time="time", acceleration="acceleration", unit="g", time_u
                 header = cells
                 t_col = _column(time, header, path, "time")
                 a_col = _column(acceleration, header, path, "acceleration")
+                _check_header_unit(header[t_col], t_factor, _TIME_UNITS, "time_unit",
+                                   time_unit, path, lineno)
+                _check_header_unit(header[a_col], factor, _ACCEL_UNITS, "unit", unit, path,
+                                   lineno)
                 continue
         need = max(t_col, a_col) + 1
         if len(cells) < need:
