@@ -173,26 +173,24 @@ def _cfc(text):
     return float(value)
 
 
-def _samples(text):
-    try:
-        n = int(str(text).strip())
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"a number of samples is a whole number (at least 3), "
-                                         f"got {text!r}") from None
-    if n < 3:
-        raise argparse.ArgumentTypeError(f"a number of samples must be at least 3, got {text!r}")
-    return n
+def _count(what, minimum):
+    """An argparse type: a whole number of `what`, at least `minimum`."""
+    def parse(text):
+        try:
+            n = int(str(text).strip())
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"a number of {what} is a whole number (at least "
+                                             f"{minimum}), got {text!r}") from None
+        if n < minimum:
+            raise argparse.ArgumentTypeError(f"a number of {what} must be at least {minimum}, "
+                                             f"got {text!r}")
+        return n
+    parse.__name__ = what
+    return parse
 
 
-def _workers(text):
-    try:
-        n = int(str(text).strip())
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"a number of worker processes is a whole number, "
-                                         f"got {text!r}") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {text!r}")
-    return n
+_samples = _count("samples", 3)
+_workers = _count("worker processes", 1)
 
 
 _NUMBER = re.compile(r"^\s*[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")

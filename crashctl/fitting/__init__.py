@@ -228,8 +228,6 @@ def _fit_linear(cls, data, *, window, objective, weights, initial, mass, v0, mas
     if mass_split is not None and not 0 < float(mass_split) < 1:
         raise FitError(f"mass_split is {masses[0]}/({' + '.join(masses)}) and must lie strictly "
                        f"between 0 and 1, got {mass_split!r}")
-    if not np.isfinite(v0) or v0 <= 0:
-        raise FitError(f"v0 must be a finite positive impact speed in m/s, got {v0!r}")
     weights = objective_weights(objective, weights)
     (start, stop), rule = fit_window(kin, window)
     seg = kin.window(start, stop)
