@@ -30,6 +30,12 @@ def _user_cache_dir():
     return os.path.join(base, "crashctl", "numba")
 
 
+def _in_package(py_file):
+    """Whether `py_file` is a source file of crashctl (kernels elsewhere keep numba's rules)."""
+    package = os.path.dirname(os.path.abspath(__file__))
+    return os.path.commonpath([package, os.path.abspath(py_file)]) == package
+
+
 # numba caches next to the source file when it can write there, which for an
 # installed package is site-packages: a later uninstall leaves that folder
 # behind, and Python then takes it for an empty namespace package. So this
@@ -48,7 +54,7 @@ try:
 
         @classmethod
         def from_function(cls, py_func, py_file):
-            if config.CACHE_DIR or os.path.abspath(py_file) != os.path.abspath(__file__):
+            if config.CACHE_DIR or not _in_package(py_file):
                 return None
             return super().from_function(py_func, py_file)
 
@@ -854,3 +860,82 @@ def accept(idx, trial, predicted, c_new, A_new, g_new, theta, cost, A, g, lam, n
             done = lam[s] > 1e12
         if done or moved < 1e-10:
             active[s] = False
+
+
+# ---------------------------------------------------------------------------
+# the same kernels, interpreted
+#
+# A single design's event search takes well under a millisecond interpreted,
+# while compiling it takes seconds; so one response's metrics run the
+# kernels' own Python source (the same operations in the same order, hence
+# the same numbers), and only the bulk work of sweeps and fits, where
+# compiled code pays, is compiled. A first `crashctl fit` so compiles only
+# what the fit itself needs.
+
+_INTERPRETED = {}
+
+
+def interpreted(name):
+    """The kernel `name` as plain Python: its source, calling its callees' sources.
+
+    Parameters
+    ----------
+    name : str
+        A kernel of this module (``"event_metrics"``, ``"_newton"``, ...).
+
+    Returns
+    -------
+    function
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> c = np.array([-1j]); p = np.array([1j])          # x(t) = sin t
+    >>> t = interpreted("_newton")(c * p, c * p * p, p, 1, 1.0, 2.0)
+    >>> bool(abs(t - np.pi / 2) < 1e-14)
+    True
+    """
+    import types
+
+    from numba.core.registry import CPUDispatcher
+
+    if not _INTERPRETED:
+        namespace = dict(globals())
+        for key, obj in globals().items():
+            if isinstance(obj, CPUDispatcher):
+                f = obj.py_func
+                namespace[key] = types.FunctionType(f.__code__, namespace, key, f.__defaults__,
+                                                    f.__closure__)
+        _INTERPRETED.update((k, v) for k, v in namespace.items()
+                            if isinstance(globals().get(k), CPUDispatcher))
+    try:
+        return _INTERPRETED[name]
+    except KeyError:
+        raise KeyError(f"{name!r} is not a kernel of crashctl._kernels") from None
+
+
+#: the kernels a fit compiles (and the kernels they call): the ones whose
+#: compilation a first command waits for
+FIT_KERNELS = ("fit_normal", "propose", "accept")
+
+
+def uncompiled(names=FIT_KERNELS):
+    """How many of the kernels `names` have neither code in this process nor a cache entry.
+
+    Returns 0 where numba's cache cannot be inspected (it is then not guessed).
+    """
+    from numba.core.registry import CPUDispatcher
+
+    cold = 0
+    for name in names:
+        obj = globals()[name]
+        if not isinstance(obj, CPUDispatcher) or obj.overloads:
+            continue
+        try:
+            index = obj._cache._cache_file._load_index()
+        except AttributeError:
+            return 0
+        except Exception:  # an index numba cannot read is one it compiles anew
+            index = None
+        cold += not index
+    return cold

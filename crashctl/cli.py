@@ -79,8 +79,9 @@ __all__ = ["main", "build_parser", "read_test", "prepare_test"]
 _DEFAULT_FIT_MODEL = "hybrid1"
 #: the SAE J211-1 channel frequency classes
 _CFC_CLASSES = (60, 180, 600, 1000)
-#: seconds numba takes to compile one of crashctl's kernels, roughly (for the notice)
-_COMPILE_SECONDS_PER_KERNEL = 0.75
+#: seconds numba takes to compile one of the fit's entry kernels with its callees, roughly
+#: (for the notice; the three took 15-17 s together on a 2-core machine)
+_COMPILE_SECONDS_PER_KERNEL = 5.0
 
 
 def __getattr__(name):
@@ -518,25 +519,12 @@ def _other_mass_metrics(model, response):
 # the compiled kernels
 
 def _kernels_to_compile():
-    """How many of crashctl's compiled kernels have neither code in this process nor a cache entry."""
+    """How many of the kernels a fit compiles have neither code in this process nor a cache entry."""
     try:
-        from numba.core.registry import CPUDispatcher
-
         from . import _kernels
     except ImportError:
         return 0
-    cold = 0
-    for obj in vars(_kernels).values():
-        if not isinstance(obj, CPUDispatcher) or obj.overloads:
-            continue
-        try:
-            index = obj._cache._cache_file._load_index()
-        except AttributeError:   # a numba whose cache looks otherwise: say nothing, not guess
-            return 0
-        except Exception:        # an index numba cannot read is one it compiles anew
-            index = None
-        cold += not index
-    return cold
+    return _kernels.uncompiled()
 
 
 def _announce_compiling(args, err):

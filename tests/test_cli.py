@@ -725,7 +725,7 @@ def test_a_cold_cache_is_noticed(tmp_path):
 
 
 def test_the_compile_notice_comes_first_and_once(monkeypatch):
-    monkeypatch.setattr(cli, "_kernels_to_compile", lambda: 20)
+    monkeypatch.setattr(cli, "_kernels_to_compile", lambda: 3)
     status, out, err = run("fit", "--model", "kelvin", "--json")
     assert status == 0
     assert err.splitlines() == ["crashctl: compiling the numerical kernels once after installing "

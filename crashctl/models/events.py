@@ -44,13 +44,13 @@ def expansion_zero(residues, poles, order, lo, hi):
     >>> bool(abs(t - np.pi / 2) < 1e-14)
     True
     """
-    # compiled on first use (cached on disk), so importing crashctl stays light
     from .. import _kernels
 
     p = np.ascontiguousarray(poles, dtype=complex)
     c = np.ascontiguousarray(np.asarray(residues, dtype=complex) * p ** order)
-    return float(_kernels._newton(c, np.ascontiguousarray(c * p), p, p.size,
-                                  float(lo), float(hi)))
+    # one zero: the sweep's own Newton iteration, interpreted (compiling it costs seconds)
+    return float(_kernels.interpreted("_newton")(c, np.ascontiguousarray(c * p), p, p.size,
+                                                 float(lo), float(hi)))
 
 
 def zero_of(f, df, lo, hi, guess=None, noise=0.0):
@@ -136,12 +136,13 @@ def exact_metrics(model, v0):
     R, p = np.zeros((1, n), complex), np.zeros((1, n), complex)
     K, repeated = np.empty(1, np.int64), np.empty(1, bool)
     speed = np.array([float(v0)])
-    _kernels.residue_expansion(np.ascontiguousarray(num), np.ascontiguousarray(den), speed,
-                               R, p, K, repeated)
+    # one design: the sweep's kernels, interpreted (same numbers, no compilation)
+    _kernels.interpreted("residue_expansion")(np.ascontiguousarray(num), np.ascontiguousarray(den),
+                                              speed, R, p, K, repeated)
     if repeated[0]:
         return None
     out = np.empty((len(SWEPT), 1))
-    _kernels.event_metrics(R, p, K, speed, out)
+    _kernels.interpreted("event_metrics")(R, p, K, speed, out)
     return dict(zip(SWEPT, out[:, 0].tolist()))
 
 
