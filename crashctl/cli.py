@@ -4,7 +4,13 @@ Subcommands (``crashctl SUBCOMMAND --help`` for each):
 
 ``report [FILE ...]``
     Read a test, filter and integrate it, fit every model and write a
-    report folder (summary.md, results.json, PNG figures).
+    report folder (summary.md, results.json, PNG figures) with the pulse
+    severity of the test and each model, the force–deflection curves (and
+    the barrier force's momentum and energy balance when the test has its
+    load cells or ``--barrier FILE`` is given) and, for a test with chest
+    channels, each occupant's fitted restraint; for a
+    car-to-car test (two vehicles with pulses, or ``--partner FILE``) the
+    report of the two vehicles' relative motion, without fits.
 ``fit [FILE] --model NAME``
     Fit one model; print its parameters, statistics and metrics (``--json``).
 ``batch FOLDER ... --model NAME``
@@ -688,7 +694,16 @@ def _cmd_report(args, out, err, progress, argv):
 
     paths = args.files or [None]
     target = Path(args.out).resolve()
-    for path in paths:
+    pair = _car_to_car_kind(args, paths)
+    if pair is not None and (args.barrier is not None or args.no_occupants):
+        raise ValueError(f"{'--barrier' if args.barrier is not None else '--no-occupants'}: is "
+                         "for a barrier test; a car-to-car report has no barrier force and "
+                         "fits no occupant")
+    if args.barrier is not None and len(paths) > 1:
+        raise ValueError(f"--barrier {args.barrier}: is the force record of one test; give one "
+                         f"FILE, not {len(paths)}")
+    for path in paths + ([args.partner] if args.partner else []) + (
+            [args.barrier] if args.barrier else []):
         source = datasets.path() if path in (None, BUILTIN) else Path(path)
         if _same_path(target, source) or source.resolve().is_relative_to(target):
             raise ValueError(f"--out {args.out}: is (or holds) the input {source}; a report never "
@@ -699,11 +714,24 @@ def _cmd_report(args, out, err, progress, argv):
         if args.force or "force" not in str(exc):
             raise
         raise report.ReportError(f"{exc} with --force") from None
+    if pair is not None:
+        return _cmd_car_to_car(args, out, progress, argv, paths[0], pair)
     _announce_compiling(args, err)
     # Reading, preparing and fitting take about a second; their progress lines are held
     # back until they succeed, so that a wrong file or parameter is reported on one line.
     held = []
     tests = [_load(args, path, held.append) for path in paths]
+    found = [report.find_channels(pulse, barrier=args.barrier is None,
+                                  occupants=not args.no_occupants) for pulse, _ in tests]
+    if args.barrier is not None:
+        found[0].barrier, found[0].barrier_source = _barrier(args, tests[0][0], held.append)
+        found[0].barrier_reason = None
+    else:
+        for path, channels in zip(paths, found):
+            # the shipped table of test 8545 carries its summed barrier force as a column
+            if str(path).lower() == "builtin:camry-8545":
+                channels.barrier = datasets.camry_8545_barrier_force()
+                channels.barrier_source = channels.barrier.source
     fits = [report.fit_models(pulse, models=args.models, window=args.window,
                               objective=args.objective, progress=held.append)
             for pulse, _ in tests]
@@ -716,10 +744,162 @@ def _cmd_report(args, out, err, progress, argv):
     if len(tests) == 1:
         (pulse, source), comparison = tests[0], fits[0]
         folder = report.write_report(pulse, args.out, source=source, comparison=comparison,
-                                     force=args.force, **options)
+                                     force=args.force, channels=found[0], **options)
     else:
         folder = report.write_reports([(p, s, c) for (p, s), c in zip(tests, fits)], args.out,
-                                      force=args.force, **options)
+                                      force=args.force, speed_model=args.speed_model,
+                                      speed_laws=args.speed_law, channels=found, **options)
+    print(str(Path(folder).resolve()), file=out)
+    return 0
+
+
+def _barrier(args, pulse, progress):
+    """The barrier force of ``--barrier FILE``, prepared like the pulse, and its source.
+
+    A record that does not cover the crash is an error here, before any work: the
+    user asked for the check it makes.
+    """
+    from .forces import force_deflection, read_barrier_force
+
+    force = read_barrier_force(args.barrier).prepare(pulse.channel.filter_class)
+    force_deflection(pulse.integrate(), force, prepare=False)
+    progress(f"read barrier force {args.barrier} — {len(force.channels)} "
+             f"channel{'s' if len(force.channels) > 1 else ''}, peak "
+             f"{force.peak_force / 1e3:.4g} kN at {force.time_of_peak_force * 1e3:.4g} ms")
+    return force, str(args.barrier)
+
+
+def _ev5_vehicles(path):
+    """The vehicles of an NHTSA test given as its folder or .EV5 (None for anything else)."""
+    from .io.nhtsa import nhtsa_vehicles
+
+    if path is None or str(path).lower().startswith("builtin"):
+        return None
+    p = Path(path)
+    if p.is_dir():
+        if not any(e.suffix.lower() == ".ev5" and e.is_file() for e in p.iterdir()):
+            return None
+    elif p.suffix.lower() != ".ev5" or not p.is_file():
+        return None
+    return nhtsa_vehicles(p)
+
+
+_PARTNER_OPTIONS = ("partner_channel", "partner_v0", "partner_mass")
+
+
+def _car_to_car_kind(args, paths):
+    """'ev5' (an NHTSA test of two vehicles with pulses), 'partner' (--partner) or None."""
+    given = [f"--{name.replace('_', '-')}" for name in _PARTNER_OPTIONS
+             if getattr(args, name) is not None]
+    if args.partner is not None:
+        if len(paths) != 1:
+            raise ValueError(f"--partner {args.partner}: a car-to-car report is of one test; "
+                             f"give one FILE (the other vehicle), not {len(paths)}")
+        if paths[0] is None or str(paths[0]).lower().startswith("builtin"):
+            raise ValueError(f"--partner {args.partner}: give the other vehicle's test as FILE; "
+                             "the built-in test is a barrier test")
+        vehicles = _ev5_vehicles(paths[0])
+        if vehicles is not None and sum(v["pulse"] for v in vehicles.values()) >= 2:
+            raise ValueError(f"--partner {args.partner}: {paths[0]} is a test of two vehicles "
+                             "with both pulses already; leave out --partner")
+        kind = "partner"
+    else:
+        kind = None
+        for path in paths:
+            vehicles = _ev5_vehicles(path)
+            if vehicles is None or sum(v["pulse"] for v in vehicles.values()) < 2:
+                continue
+            if len(paths) > 1:
+                raise ValueError(f"{path}: is a car-to-car test (two vehicles with pulses); "
+                                 "report it alone, not with other tests")
+            kind = "ev5"
+    if kind is None and given:
+        raise ValueError(f"{given[0]}: is for a car-to-car test (an NHTSA test of two "
+                         "vehicles with pulses, or --partner FILE)")
+    if kind is not None:
+        from .fitting import DEFAULT_MODELS
+
+        fitting = [("--models", args.models != tuple(DEFAULT_MODELS)),
+                   ("--window", args.window != "end"), ("--objective", args.objective != "crush"),
+                   ("--speed-model", args.speed_model is not None),
+                   ("--speed-law", args.speed_law != "auto")]
+        for option, set_ in fitting:
+            if set_:
+                raise ValueError(f"{option}: no model is fitted in a car-to-car report (the "
+                                 "report of the relative motion of the two measured vehicles)")
+    return kind
+
+
+def _car_to_car_vehicle(pulse, speed, mass, args, progress, *, what, speed_flag, mass_flag):
+    """A vehicle's pulse prepared for a car-to-car report, with its speed (>= 0) and mass."""
+    from .io import prepare_test
+
+    if speed is None:
+        raise ValueError(f"{what}: no impact speed in the file; give {speed_flag} (its speed "
+                         "toward the other vehicle, e.g. 40kmh; 0kmh for a vehicle at rest)")
+    if mass is None:
+        raise ValueError(f"{what}: no test mass in the file; give {mass_flag} (e.g. 1500kg)")
+    # the pulse carries a positive speed only; a vehicle at rest is prepared with a
+    # stand-in, which none of the steps (sign, bias, filter, trim) depends on
+    prepared = prepare_test(pulse, v0=speed if speed > 0 else 1.0, mass=mass, sign=args.sign,
+                            cfc=args.cfc, progress=lambda m: progress(f"{what}: {m}"))
+    return prepared, speed, mass
+
+
+def _cmd_car_to_car(args, out, progress, argv, path, kind):
+    from . import report
+    from .io import read_nhtsa, read_test
+
+    held = []
+    options = _read_options(args)
+    if kind == "ev5":
+        vehicles = _ev5_vehicles(path)
+        numbers = [n for n, v in vehicles.items() if v["pulse"]]
+        if len(numbers) != 2:
+            raise ValueError(f"{path}: lists {len(numbers)} vehicles with pulses "
+                             f"({', '.join(map(str, numbers))}); a car-to-car report takes two")
+        pulses = []
+        for number, channel in zip(numbers, (args.channel, args.partner_channel)):
+            pulse = read_nhtsa(path, channel, average=args.average, unit=args.unit,
+                               vehicle=number)
+            held.append(f"read {path}, vehicle {number} — {_describe(pulse)}")
+            # a speed of 0 recorded for a vehicle is a vehicle at rest, which a pulse
+            # (whose speed is positive) cannot carry
+            recorded = vehicles[number]["speed"]
+            pulses.append((pulse, pulse.v0 if pulse.v0 is not None else recorded))
+        labels = tuple(f"vehicle {n}" for n in numbers)
+        sources = (f"{path}, vehicle {numbers[0]}", f"{path}, vehicle {numbers[1]}")
+        what = labels
+    else:
+        pulse_a, source_a = read_test(path, **options)
+        held.append(f"read {source_a} — {_describe(pulse_a)}")
+        pulse_b, source_b = read_test(args.partner, **dict(options, channel=args.partner_channel))
+        held.append(f"read {source_b} (partner) — {_describe(pulse_b)}")
+        pulses = [(pulse_a, pulse_a.v0), (pulse_b, pulse_b.v0)]
+        labels = ("vehicle", "partner")
+        sources = (source_a, source_b)
+        what = (str(path), f"--partner {args.partner}")
+    prepared = []
+    for (pulse, speed), v0, mass, name, flags in zip(
+            pulses, (args.v0, args.partner_v0), (args.mass, args.partner_mass), what,
+            (("--v0", "--mass"), ("--partner-v0", "--partner-mass"))):
+        prepared.append(_car_to_car_vehicle(
+            pulse, speed if v0 is None else v0, pulse.mass if mass is None else mass, args,
+            held.append, what=name, speed_flag=flags[0], mass_flag=flags[1]))
+    (pa, va, ma), (pb, vb, mb) = prepared
+    test = report.CarToCar(pa, pb, v_a=va, v_b=vb, mass_a=ma, mass_b=mb, labels=labels,
+                           sources=sources)
+    for message in held:
+        progress(message)
+    progress(f"car-to-car test: closing speed {to_kmh(test.closing_speed):.4g} km/h, common "
+             f"velocity at {test.time_of_common_velocity * 1e3:.4g} ms, e = "
+             f"{test.restitution:.3g}, ΔV {to_kmh(test.a.delta_v):.4g} and "
+             f"{to_kmh(test.b.delta_v):.4g} km/h; no models fitted")
+    _use_agg()
+    processing = {"cfc": "none" if args.cfc is None else args.cfc, "sign": args.sign}
+    folder = report.write_car_to_car_report(test, args.out, command="crashctl " + shlex.join(argv),
+                                            options=processing, figures=not args.no_figures,
+                                            progress=progress, force=args.force)
     print(str(Path(folder).resolve()), file=out)
     return 0
 
@@ -748,9 +928,97 @@ def _fit_dict(result, pulse, source):
     return d
 
 
+def _per_test(values, n, option):
+    """`values` of a repeatable option, one per test: none, one for all, or one each."""
+    if not values:
+        return [None] * n
+    if len(values) == 1:
+        return list(values) * n
+    if len(values) != n:
+        raise ValueError(f"{option} is given {len(values)} times for {n} tests; give it once "
+                         "(for every test) or once per test, in their order")
+    return list(values)
+
+
+def _load_tests(args, progress):
+    """The tests of ``fit``: (pulse, source, label) of each FILE and manifest row."""
+    from . import batch
+    from .io import prepare_test, read_test
+
+    files = list(args.files) or ([] if args.manifest else [None])
+    v0s, masses = _per_test(args.v0, len(files), "--v0"), _per_test(args.mass, len(files), "--mass")
+    rows = [(f, None, v, m) for f, v, m in zip(files, v0s, masses)]
+    if args.manifest:
+        if len(args.v0 or ()) > 1 or len(args.mass or ()) > 1:
+            raise ValueError("with --manifest, each test's speed and mass are the manifest's; "
+                             "give --v0/--mass at most once (for the FILEs)")
+        rows += [(t.path, t.channel, t.v0, t.mass) for t in batch.read_manifest(args.manifest)]
+    tests = []
+    options = _read_options(args)
+    for path, channel, v0, mass in rows:
+        read = dict(options, channel=channel) if channel is not None else options
+        pulse, source = read_test(BUILTIN_PATH if path is None else path, **read)
+        progress(f"read {source} — {_describe(pulse)}")
+        pulse = prepare_test(pulse, v0=v0, mass=mass, sign=args.sign, cfc=args.cfc,
+                             progress=progress)
+        label = pulse.channel.test or Path(str(path or "builtin")).stem
+        tests.append((pulse, source, str(label)))
+    labels = [t[2] for t in tests]
+    if len(set(labels)) < len(labels):
+        # two tests with one name (two channels of a test, say) are told apart by their order
+        tests = [(p, s, f"{label}#{i + 1}") for i, (p, s, label) in enumerate(tests)]
+    return tests
+
+
+BUILTIN_PATH = "builtin"
+
+
+def _cmd_fit_speeds(args, out, err, progress):
+    from .fitting.speeds import fit_speeds
+
+    if args.save:
+        raise ValueError("--save writes the model of one test; across speeds the model depends "
+                         "on the impact speed (fit one test to save its model)")
+    if args.window != "end" or args.objective != "crush":
+        from .models import TwoPhase
+        from .models.registry import resolve
+
+        if isinstance(resolve(args.model), TwoPhase):
+            raise ValueError(f"{args.model} is fitted stage by stage with its own windows and "
+                             "objectives; give no --window or --objective")
+    _announce_compiling(args, err)
+    tests = _load_tests(args, progress if args.verbose else (lambda msg: None))
+    laws = "auto" if args.speed_law is None else args.speed_law
+    options = {} if "+" in args.model else dict(window=args.window, objective=args.objective)
+    fit = fit_speeds(args.model, [p for p, _, _ in tests], laws, labels=[t[2] for t in tests],
+                     mass_split=args.mass_split, prepare=False, **options)
+    predictions = [fit.predict(v) for v in (args.predict or ())]
+    if args.json:
+        from .report import speeds_dict
+
+        d = speeds_dict(fit, predictions)
+        for row, (_, source, _) in zip(d["tests"], sorted(tests, key=lambda t: t[0].v0)):
+            row["source"] = source
+        print(_json(d), file=out)
+        return 0
+    for pulse, source, label in tests:
+        print(f"test {label}: {source} — {_describe(pulse)}", file=out)
+    print(fit.report(), file=out)
+    for p in predictions:
+        print("", file=out)
+        print("prediction: " + p.report(), file=out)
+    return 0
+
+
 def _cmd_fit(args, out, err, progress, argv):
     from .fitting import fit
 
+    several = len(args.files) > 1 or args.manifest
+    if several or args.speed_law is not None or args.predict:
+        return _cmd_fit_speeds(args, out, err, progress)
+    args.file = args.files[0] if args.files else None
+    args.v0 = _per_test(args.v0, 1, "--v0")[0]
+    args.mass = _per_test(args.mass, 1, "--mass")[0]
     _announce_compiling(args, err)
     pulse, source = _load(args, args.file, progress if args.verbose else (lambda msg: None))
     if args.save:
@@ -1076,9 +1344,15 @@ _UNITS_HELP = ("Units: speeds and masses always take a unit (57.09kmh, 15.86m/s,
 _FORCE_HELP = "replace output files that exist (an input is never replaced)"
 
 
-def _add_data_options(p, file_nargs):
+def _add_data_options(p, file_nargs, repeat=False):
     if file_nargs is None:
         pass  # the command declares its own positional arguments
+    elif repeat:
+        p.add_argument("files", nargs="*", metavar="FILE",
+                       help="crash test(s) (formats as for 'report'); 'builtin' or omitted: "
+                            "NHTSA test 10146 shipped with crashctl, builtin:camry-9692 and "
+                            "builtin:camry-8545 the Camry XV50 pair; several tests: one model "
+                            "across their impact speeds (--speed-law)")
     elif file_nargs == "*":
         p.add_argument("files", nargs="*", metavar="FILE",
                        help="crash test(s): NHTSA EV5 folder/.EV5/channel/TSV (or .zip), ISO-MME "
@@ -1100,11 +1374,14 @@ def _add_data_options(p, file_nargs):
                         f"{', '.join(str(c) for c in _CFC_CLASSES)} (default {CFC:g}), or none "
                         "not to filter; a channel already filtered at this class or lower is "
                         "not filtered again")
-    g.add_argument("--v0", type=_speed, metavar="SPEED",
+    each = (" (repeat it once per test, in their order, or give it once for every test)"
+            if repeat else "")
+    g.add_argument("--v0", type=_speed, metavar="SPEED", action="append" if repeat else None,
                    help="impact speed with its unit (57.09kmh, 15.86m/s, 35.5mph), overrides "
-                        "the file's")
-    g.add_argument("--mass", type=_mass, metavar="MASS",
-                   help="test mass with its unit (1719kg, 1.719t, 3790lb), overrides the file's")
+                        "the file's" + each)
+    g.add_argument("--mass", type=_mass, metavar="MASS", action="append" if repeat else None,
+                   help="test mass with its unit (1719kg, 1.719t, 3790lb), overrides the file's"
+                        + each)
     g.add_argument("--sign", type=_sign, default="auto", metavar="{1,-1,auto}",
                    help="factor on the acceleration; auto (default) flips a pulse that speeds "
                         "the car up, so that a frontal crash is negative (SAE J211 X axis)")
@@ -1199,13 +1476,69 @@ def _report_options(p):
                         "(its files are kept; never a folder that holds an input)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
+    b = p.add_argument_group(
+        "barrier force and occupants (an NHTSA test whose EV5 lists barrier Fx load cells or "
+        "occupant chest X accelerometers with their files beside it has them found; the "
+        "built-in test 10146 has both)")
+    b.add_argument("--barrier", metavar="FILE",
+                   help="the barrier force record of the test (NHTSA folder/.EV5/.zip with the "
+                        "barrier load cells, ISO-MME test, or a table with columns 'time' [s] "
+                        "and 'force' [N]), t = 0 at first contact: the report checks its "
+                        "impulse against m·ΔV and its work ∫F dx against ½ m v0², and draws it "
+                        "in force_deflection.png (without it, m·(−a) of the pulse); filtered "
+                        "at the pulse's --cfc")
+    b.add_argument("--no-occupants", action="store_true",
+                   help="do not fit the occupants' restraints to the test's chest channels "
+                        "(the section 'Occupants' and occupants.png)")
+    c = p.add_argument_group(
+        "car-to-car test (a head-on collision of two measured vehicles: an NHTSA test whose "
+        "two vehicles have pulses, or FILE with --partner); the report gives the relative "
+        "motion and fits no model")
+    c.add_argument("--partner", metavar="FILE",
+                   help="the other vehicle's pulse (any format FILE takes; a table with "
+                        "--unit, --time-unit and --time-column as FILE's), t = 0 at the same "
+                        "first contact")
+    c.add_argument("--partner-channel", type=_channel_type, metavar="CHANNEL",
+                   help="its channel, as --channel (for an NHTSA test of two vehicles: vehicle "
+                        "2's; --channel is then vehicle 1's)")
+    c.add_argument("--partner-v0", type=_quantity("speed", positive=False), metavar="SPEED",
+                   help="its speed toward the other vehicle with a unit (40kmh; 0kmh at rest), "
+                        "overrides the file's; --v0 is the other vehicle's")
+    c.add_argument("--partner-mass", type=_mass, metavar="MASS",
+                   help="its test mass with a unit (1500kg), overrides the file's; --mass is "
+                        "the other vehicle's")
+    s = p.add_argument_group("several tests of one vehicle at different impact speeds")
+    s.add_argument("--speed-model", type=_model_name, metavar="MODEL",
+                   help="the model fitted across the tests' speeds (the index's section 'Across "
+                        "impact speeds' and speeds.png); default the one ranked best over them")
+    s.add_argument("--speed-law", type=_speed_law, default="auto", metavar="LAW",
+                   help="its laws of the impact speed: auto (default), constant, linear, power, "
+                        "or PARAMETER=LAW,...")
+
+
+def _speed_law(text):
+    """``auto``, a law for every parameter, or ``NAME=LAW,...`` (the others constant)."""
+    from .fitting.speeds import LAWS
+
+    text = str(text).strip()
+    if text == "auto" or text in LAWS:
+        return text
+    laws = {}
+    for part in text.split(","):
+        name, sep, law = (x.strip() for x in part.partition("="))
+        if not sep or not name or law not in LAWS:
+            raise argparse.ArgumentTypeError(
+                f"a speed law is auto, one of {', '.join(LAWS)} for every parameter, or "
+                f"PARAMETER=LAW,... (c=power,x_p=linear); got {text!r}")
+        laws[name] = law
+    return laws
 
 
 def _fit_options(p):
     from .models import MODELS
     from .models.registry import TWO_PHASE_SUFFIX
 
-    f = _add_data_options(p, "?")
+    f = _add_data_options(p, "*", repeat=True)
     f.add_argument("--model", type=_model_name, default=_DEFAULT_FIT_MODEL, metavar="MODEL",
                    help="model to fit: " + ", ".join(MODELS) + f", each also with "
                         f"{TWO_PHASE_SUFFIX} for a two-phase model (loading, then elastic "
@@ -1223,6 +1556,18 @@ def _fit_options(p):
                    help="also write the fitted model as JSON (for crashctl collide, "
                         "crashctl.load_model)")
     p.add_argument("--force", action="store_true", help="replace an existing --save file")
+    s = p.add_argument_group("across impact speeds (several tests of one vehicle)")
+    s.add_argument("--speed-law", type=_speed_law, metavar="LAW",
+                   help="how each parameter follows the impact speed: auto (chosen per "
+                        "parameter by BIC; the default with several tests), constant, linear, "
+                        "power, or PARAMETER=LAW,... (the others constant); a two-phase model's "
+                        "k_u and x_p too")
+    s.add_argument("--predict", type=_speed, action="append", metavar="SPEED",
+                   help="also predict a test at this impact speed (with its unit, e.g. 48kmh) "
+                        "with 95 %% intervals; repeatable")
+    s.add_argument("--manifest", metavar="FILE",
+                   help="a CSV table of the tests (columns file, v0, mass[, channel], as for "
+                        "crashctl batch), after the FILEs")
 
 
 def _collide_options(p):
@@ -1237,6 +1582,10 @@ def _collide_options(p):
     p.add_argument("--mass-a", type=_mass, metavar="MASS", help="put A's structure into a car "
                                                                 "of this mass")
     p.add_argument("--mass-b", type=_mass, metavar="MASS", help="the same for B")
+    p.add_argument("--plot", metavar="FILE",
+                   help="save a figure (.png, .pdf, .svg): both vehicles' velocities and "
+                        "decelerations, the contact force, and the force–mutual-crush loop")
+    p.add_argument("--force", action="store_true", help=_FORCE_HELP)
     p.add_argument("--json", action="store_true", help="print one JSON object (SI units)")
     p.add_argument("-q", "--quiet", action="store_true",
                    help="no line on stderr when the kernels are compiled first")
@@ -1263,9 +1612,19 @@ def _cmd_collide(args, out, err, progress, argv):
                              "with one")
         return model.replace(**{masses[0]: mass})
 
+    if args.plot:
+        _check_output(args.plot, "--plot", figure=True, force=args.force,
+                      inputs=[x for x in (args.a, args.b) if x.strip().lower() != "barrier"])
     _announce_compiling(args, err)
     a, b = vehicle(args.a, args.mass_a, "a"), vehicle(args.b, args.mass_b, "b")
     r = collide(a, b, args.v_a, args.v_b)
+    if args.plot:
+        _use_agg()
+        from . import plotting
+
+        fig, _ = plotting.plot_collision(r)
+        _savefig(fig, args.plot)
+        progress(f"wrote {args.plot}")
     summary = {"closing_speed": r.closing_speed, "restitution": r.restitution,
                "time_of_common_velocity": r.time_of_common_velocity,
                "max_mutual_crush": r.max_mutual_crush, "energy_absorbed": r.energy_absorbed,
@@ -1401,8 +1760,17 @@ def build_parser():
                    help="fit every model to a test and write a report folder",
                    description=f"Read a crash test, filter (CFC {CFC:g}) and integrate it, "
                                "fit every model and write a report folder: summary.md, "
-                               "results.json and PNG figures. Progress goes to stderr; "
-                               "the report's path is printed on stdout.",
+                               "results.json and PNG figures, with the pulse severity (OLC, "
+                               "ESW, v0/t_m, t_m) of the test and each model, force–deflection "
+                               "curves (the measured barrier force's impulse against m·ΔV and "
+                               "work against ½mv0² when there is one) and each occupant's "
+                               "restraint fitted to its chest channel. A car-to-car test (an NHTSA "
+                               "test of two vehicles with pulses, or FILE with --partner) gets "
+                               "a report of the relative motion instead: closing velocity, "
+                               "mutual crush, each vehicle's ΔV and peak deceleration, the "
+                               "time of common velocity, restitution and crush energy, without "
+                               "fits. Progress goes to stderr; the report's path is printed on "
+                               "stdout.",
                    ).set_defaults(handler=_cmd_report)
     sub.add_parser("fit", allow_abbrev=False, epilog=_UNITS_HELP, populate=_fit_options,
                    help="fit one model to a test",

@@ -225,6 +225,10 @@ class _Vehicle:
 def _vehicle(model, label):
     if model is RIGID_BARRIER:
         return None
+    law = model.loading if isinstance(model, TwoPhase) else model
+    if not getattr(law, "linear", True):
+        raise ModelError(f"vehicle {label}: {type(law).__name__} is a nonlinear law; collide "
+                         "solves linear structures exactly and does not take it")
     if isinstance(model, TwoPhase):
         if model.is_template:
             raise ModelError(f"vehicle {label} is {model!r}, a model family to fit; a collision "

@@ -16,7 +16,8 @@ from scipy.signal import lfilter, lfilter_zi
 from ._validation import positive_scalar
 from .errors import CrashDataError
 
-__all__ = ["cfc_coefficients", "cfc_filter", "cfc_magnitude", "cfc_padding"]
+__all__ = ["cfc_coefficients", "cfc_filter", "cfc_filter_from_rest", "cfc_magnitude",
+           "cfc_padding", "cfc_bandwidth"]
 
 # Prewarp factor of J211-1 Appendix C: each pass has its Butterworth corner at
 # 2.0775 CFC so that the two-pass response is -3 dB at about 1.667 CFC (F_H).
@@ -93,10 +94,40 @@ def cfc_padding(n_samples, dt):
     >>> cfc_padding(3500, 1e-4), cfc_padding(3500, 1e-5), cfc_padding(50, 1e-4)
     (100, 1000, 49)
     """
-    dt = positive_scalar("dt", dt)
-    # round first: 0.01 / 1e-4 is 99.99999999999999 in floating point
-    n = max(int(np.floor(round(0.01 / dt, 9))), 100)
+    n = _padding(positive_scalar("dt", dt))
     return max(0, min(n, int(n_samples) - 1))
+
+
+def _padding(dt):
+    """ISO 6487 Annex A padding length before the cap by the record's length."""
+    # round first: 0.01 / 1e-4 is 99.99999999999999 in floating point
+    return max(int(np.floor(round(0.01 / dt, 9))), 100)
+
+
+def cfc_bandwidth(cfc):
+    """The J211-1 upper frequency F_H [Hz] of a channel frequency class.
+
+    SAE J211-1 Table 1 sets F_H = 100, 300, 1000 and 1650 Hz for CFC 60,
+    180, 600 and 1000, about 5/3 of the class; the two-pass filter is
+    -3 dB there. This is the bandwidth of a filtered channel: a record of
+    duration T holds about 2 F_H T independent samples (Nyquist).
+
+    Parameters
+    ----------
+    cfc : float
+        Channel frequency class.
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> cfc_bandwidth(60), cfc_bandwidth(1000)
+    (100.0, 1650.0)
+    """
+    cfc = positive_scalar("cfc", cfc)
+    return {60.0: 100.0, 180.0: 300.0, 600.0: 1000.0, 1000.0: 1650.0}.get(cfc, 5.0 * cfc / 3.0)
 
 
 def cfc_filter(signal, dt, cfc):
@@ -181,6 +212,80 @@ def cfc_filter(signal, dt, cfc):
     y, _ = lfilter(b, a, y, zi=zi * y[0])
     y = y[::-1]
     return y[n_pad:n_pad + x.size].copy()
+
+
+def cfc_filter_from_rest(signal, dt, cfc, axis=-1):
+    """Filter signals that are zero before their first sample, as `cfc_filter` would.
+
+    A model's crash response starts at impact: before it the car moves at
+    constant speed and its acceleration is zero, and at impact a damper
+    makes it jump. A test is filtered over its whole record, pre-impact
+    samples included, and only then cut at impact; this filters a response
+    the same way, as if it were preceded by zeros: the forward pass starts
+    at rest, the end is padded by ISO 6487 point reflection as in
+    `cfc_filter` (with the zeros before the start where the signal is
+    shorter than the padding), and the backward pass starts in the steady
+    state of its first value. The filter is linear, so it may be applied
+    to responses and their parameter derivatives alike.
+
+    Parameters
+    ----------
+    signal : array_like
+        Uniformly sampled signals, time along `axis`; the first sample is
+        the first at or after the start (impact).
+    dt : float
+        Sample interval [s].
+    cfc : float
+        Channel frequency class.
+    axis : int, optional
+        The time axis (default the last).
+
+    Returns
+    -------
+    ndarray
+        The filtered signals, the shape of `signal`.
+
+    Raises
+    ------
+    CrashDataError
+        If the sampling rate is below ``10 * cfc``.
+
+    Examples
+    --------
+    A step at t = 0 is smoothed on both sides of the jump, unlike a step
+    given to `cfc_filter`, whose start it would hold level:
+
+    >>> import numpy as np
+    >>> step = np.ones(500)
+    >>> round(float(cfc_filter_from_rest(step, 1e-4, 60)[0]), 2), round(float(cfc_filter(step, 1e-4, 60)[0]), 9)
+    (0.51, 1.0)
+    >>> padded = cfc_filter(np.concatenate([np.zeros(200), step]), 1e-4, 60)[200:]
+    >>> bool(np.allclose(cfc_filter_from_rest(step, 1e-4, 60), padded, rtol=0, atol=1e-12))
+    True
+    """
+    b, a = cfc_coefficients(dt, cfc)
+    x = np.moveaxis(np.asarray(signal, dtype=float), axis, -1)
+    n = x.shape[-1]
+    if n == 0:
+        raise CrashDataError("signal is empty")
+    n_pad = _padding(float(dt))
+    # the reflection reaches back n_pad samples, into the zeros before a short signal
+    lead = max(0, n_pad + 1 - n)
+    if lead:
+        x = np.concatenate([np.zeros(x.shape[:-1] + (lead,)), x], axis=-1)
+    tail = 2.0 * x[..., -1:] - x[..., -2:-n_pad - 2:-1]
+    y = lfilter(b, a, np.concatenate([x, tail], axis=-1), axis=-1)
+    y = y[..., ::-1]
+    y, _ = lfilter(b, a, y, axis=-1, zi=lfilter_zi(b, a) * y[..., :1])
+    return np.moveaxis(y[..., ::-1][..., lead:lead + n], -1, axis)
+
+
+def _memory(dt, cfc, tol=1e-12):
+    """Samples after which the one-pass biquad's response has decayed below `tol` of its start."""
+    b, a = cfc_coefficients(dt, cfc)
+    radius = float(np.max(np.abs(np.roots(a))))
+    # a repeated or close pair of poles grows like (1 + k) r^k: a margin of ten
+    return int(np.ceil(np.log(tol) / np.log(radius))) + 10
 
 
 def cfc_magnitude(freq, dt, cfc):

@@ -284,6 +284,25 @@ class Kinematics(ct.TimeResponseData):
         return crash_metrics(self.time, self.crush, self.velocity, self.acceleration,
                              v0=self.v0, mass=self.mass)
 
+    @cached_property
+    def severity(self):
+        """The pulse severity metrics (`crashctl.severity.PulseSeverity`): OLC, ESW, ...
+
+        The occupant load criterion (Euro NCAP: 65 mm free flight, 235 mm
+        restraint), the equivalent square wave, the mean deceleration to the
+        velocity zero and its time, for a test and a model response alike.
+
+        Examples
+        --------
+        >>> import crashctl as cc
+        >>> s = cc.datasets.nhtsa_10146().integrate().severity
+        >>> round(s.olc_g, 2), round(1e3 * s.time_to_zero_velocity, 1)
+        (29.26, 74.2)
+        """
+        from .severity import pulse_severity
+
+        return pulse_severity(self)
+
     def __getattr__(self, name):
         # metric attributes (max_crush, ...) are read from the cached metrics object
         if name in _METRIC_NAMES:

@@ -64,7 +64,7 @@ METRICS = (
 _BY_KEY = {m.key: m for m in METRICS}
 #: the metrics a fit compares between test and model
 COMPARED = ("max_crush", "time_of_max_crush", "rebound_velocity", "restitution",
-            "peak_deceleration")
+            "peak_deceleration", "time_of_peak_deceleration")
 #: the metrics a sweep returns for every design
 SWEPT = ("max_crush", "time_of_max_crush", "separation_time", "rebound_velocity",
          "restitution", "peak_deceleration", "time_of_peak_deceleration")

@@ -34,7 +34,8 @@ from .models import MODELS, CrashResponse
 from .units import G0
 
 __all__ = ["plot_kinematics", "plot_energy", "plot_energy_breakdown", "plot_pole_zero",
-           "plot_bode", "transfer_function", "curves"]
+           "plot_bode", "transfer_function", "curves", "plot_speeds", "speed_curves",
+           "plot_collision"]
 
 _SIGNALS = {"acceleration": ("acceleration [g]", 1.0 / G0),
             "velocity": ("velocity [m/s]", 1.0),
@@ -645,3 +646,252 @@ def plot_bode(*models, axes=None, labels=None, omega_limits=None, omega_num=None
     axes[1].set_ylabel("phase [deg]")
     axes[1].set_xlabel("frequency [rad/s]")
     return cp.figure, axes
+
+
+# ---------------------------------------------------------------------------
+# across impact speeds
+
+#: the panels of `plot_speeds`: metric key, axis label, factor from SI
+_SPEED_PANELS = (("max_crush", "maximum crush C [m]", 1.0),
+                 ("time_of_max_crush", "time of maximum crush t_m [ms]", 1e3),
+                 ("peak_deceleration", "peak deceleration [g]", 1.0 / G0),
+                 ("restitution", "restitution e", 1.0),
+                 ("rebound_velocity", "rebound velocity v′ [m/s]", 1.0),
+                 ("energy_dissipated", "energy dissipated ΔE′ [kJ]", 1e-3))
+
+
+def speed_curves(fit, speeds=None, *, level=0.95, samples=15):
+    """The model line and band of `plot_speeds`: metrics and intervals over impact speed.
+
+    Parameters
+    ----------
+    fit : SpeedFit
+        A fit across speeds (`crashctl.fitting.fit_speeds`).
+    speeds : array_like, optional
+        Impact speeds [m/s]; default `samples` speeds from 0.8 times the
+        slowest test to 1.2 times the fastest.
+    level : float, optional
+        Coverage of the band (default 0.95).
+    samples : int, optional
+
+    Returns
+    -------
+    dict
+        ``"v0"`` (the speeds, m/s) and, for each metric of the panels,
+        ``(value, lower, upper)`` arrays in SI units; NaN where the fitted
+        laws give no model (a two-phase model whose permanent crush exceeds
+        its maximum crush there). The dissipated energy
+        ΔE′ = (1 − e²) ½ m v0² takes its band from the restitution's.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import crashctl as cc
+    >>> truth = cc.Kelvin(k=4e5, c=2e4, m=1500.0)
+    >>> tests = [truth.crash(v, t=np.arange(0, 0.2, 1e-3)) for v in (10.0, 15.0)]
+    >>> curves = speed_curves(cc.fitting.fit_speeds("kelvin", tests), samples=3)
+    >>> np.round(curves["v0"], 2).tolist()
+    [8.0, 13.0, 18.0]
+    """
+    from .errors import ModelError
+
+    lo, hi = fit.speed_range
+    v = (np.linspace(0.8 * lo, 1.2 * hi, int(samples)) if speeds is None
+         else np.asarray(speeds, float).ravel())
+    keys = [k for k, _, _ in _SPEED_PANELS if k != "energy_dissipated"]
+    out = {"v0": v}
+    cols = {k: np.full((3, v.size), np.nan) for k in keys}
+    mass = float(np.mean(fit.masses))
+    for i, v0 in enumerate(v):
+        try:
+            p = fit.predict(v0, mass, level=level)
+        except ModelError:
+            continue
+        for k in keys:
+            cols[k][:, i] = p.metrics[k], *p.intervals[k]
+    out.update({k: tuple(c) for k, c in cols.items()})
+    e, e_lo, e_hi = cols["restitution"]
+    energy = 0.5 * mass * v ** 2
+    # (1 − e²) falls as e rises: the band's edges swap
+    out["energy_dissipated"] = ((1 - e ** 2) * energy,
+                                (1 - np.clip(e_hi, 0, None) ** 2) * energy,
+                                (1 - np.clip(e_lo, 0, None) ** 2) * energy)
+    return out
+
+
+def plot_speeds(fit, *, curves=None, level=0.95, axes=None, title=None):
+    """Crash metrics against impact speed: the tests as points, the model as a line with its band.
+
+    Six panels: maximum crush C, its time t_m, peak deceleration,
+    restitution e, rebound velocity v′ and the energy dissipated ΔE′,
+    against the impact speed [km/h]; each test of the fit as a point, the
+    fitted laws' model (at the tests' mean mass) as a line with the
+    prediction band of `SpeedFit.predict` shaded (the laws' parameter
+    uncertainty only, not the scatter of repeated tests); the fitted range
+    of speeds is marked.
+
+    Parameters
+    ----------
+    fit : SpeedFit
+    curves : dict, optional
+        `speed_curves` of the fit, if computed already.
+    level : float, optional
+        Coverage of the band (default 0.95).
+    axes : array of 6 Axes, optional
+    title : str, optional
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+    axes : ndarray of Axes, shape (6,)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import crashctl as cc
+    >>> truth = cc.Kelvin(k=4e5, c=2e4, m=1500.0)
+    >>> tests = [truth.crash(v, t=np.arange(0, 0.2, 1e-3)) for v in (10.0, 15.0)]
+    >>> fig, axes = plot_speeds(cc.fitting.fit_speeds("kelvin", tests),
+    ...                         curves=None, level=0.9)
+    >>> axes.shape, axes[0].get_ylabel()
+    ((6,), 'maximum crush C [m]')
+    """
+    import matplotlib.pyplot as plt
+
+    curves = speed_curves(fit, level=level) if curves is None else curves
+    if axes is None:
+        fig, axes = plt.subplots(3, 2, figsize=(9.0, 8.4), sharex=True, layout="constrained")
+    axes = np.asarray(axes, dtype=object).ravel()
+    if axes.size != len(_SPEED_PANELS):
+        raise ValueError(f"axes must hold {len(_SPEED_PANELS)} Axes, got {axes.size}")
+    fig = axes[0].figure
+    x = np.asarray(curves["v0"]) * 3.6
+    measured = [r.test.metrics for r in fit.tests]
+    tv = np.array(fit.speeds) * 3.6
+    color = _model_style(_speed_model(fit), 0)["color"]
+    lo, hi = (v * 3.6 for v in fit.speed_range)
+    for ax, (key, label, factor) in zip(axes, _SPEED_PANELS):
+        value, lower, upper = (np.asarray(c) * factor for c in curves[key])
+        ax.fill_between(x, lower, upper, color=color, alpha=0.2, lw=0,
+                        label=f"{100 * level:g} % band")
+        ax.plot(x, value, color=color, lw=1.6, label=f"{fit.name} ({_laws_label(fit)})")
+        points = np.array([float(getattr(m, key)) for m in measured]) * factor
+        ax.plot(tv, points, "o", color="black", ms=5, label="tests", zorder=3)
+        ax.axvspan(lo, hi, color="0.93", zorder=0, lw=0)
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+    for ax in axes[-2:]:
+        ax.set_xlabel("impact speed v0 [km/h]")
+    axes[0].legend(fontsize="small", loc="upper left")
+    fig.suptitle(title if title is not None else
+                 f"{fit.name} across impact speeds: {len(fit.speeds)} tests (fitted range "
+                 "shaded grey)", fontsize="medium")
+    return fig, axes
+
+
+def _speed_model(fit):
+    """A model of the fit, for its colour."""
+    return fit.tests[0].model if fit.tests else None
+
+
+def _laws_label(fit):
+    varying = [f"{k} {law}" for k, law in fit.laws.items() if law != "constant"]
+    return ", ".join(varying) if varying else "all constant"
+
+
+# ---------------------------------------------------------------------------
+# collisions between vehicles
+
+def plot_collision(response, *, axes=None, title=None, names=("A", "B")):
+    """A head-on collision: both vehicles' velocities and decelerations, and the force–crush loop.
+
+    Left, over time [ms]: each vehicle's velocity toward the other [km/h]
+    (the time of common velocity marked, where the two meet), its
+    acceleration [g] (negative while it is slowed; its peak marked) and the
+    contact force [kN] with the end of contact. Right: the contact force
+    against the mutual crush [m], loading and unloading (the loop's area is
+    the energy the structures keep), the maximum mutual crush marked.
+
+    Parameters
+    ----------
+    response : CollisionResponse
+        Of `crashctl.collide` (against `crashctl.RIGID_BARRIER` only vehicle A).
+    axes : array of 4 Axes, optional
+        Velocity, acceleration, force over time, and the loop.
+    title : str, optional
+    names : (str, str), optional
+        The vehicles' names in the legend.
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+    axes : ndarray of Axes, shape (4,)
+
+    Examples
+    --------
+    >>> import crashctl as cc
+    >>> car = cc.Kelvin(k=8e5, c=2e4, m=1500.0)
+    >>> r = cc.collide(car, car.replace(m=2000.0), cc.kmh(50), cc.kmh(30))
+    >>> fig, axes = plot_collision(r)
+    >>> [ax.get_ylabel() for ax in axes]
+    ['velocity [km/h]', 'acceleration [g]', 'contact force [kN]', 'contact force [kN]']
+    """
+    import matplotlib.pyplot as plt
+
+    if not hasattr(response, "contact_force") or not hasattr(response, "a"):
+        raise TypeError(f"plot_collision needs a CollisionResponse (crashctl.collide), got "
+                        f"{type(response).__name__}")
+    if axes is None:
+        fig = plt.figure(figsize=(11.0, 7.2), layout="constrained")
+        grid = fig.add_gridspec(3, 2, width_ratios=(1.25, 1.0))
+        left = [fig.add_subplot(grid[0, 0])]
+        left += [fig.add_subplot(grid[i, 0], sharex=left[0]) for i in (1, 2)]
+        axes = np.array(left + [fig.add_subplot(grid[:, 1])], dtype=object)
+    axes = np.asarray(axes, dtype=object).ravel()
+    if axes.size != 4:
+        raise ValueError(f"axes must hold 4 Axes, got {axes.size}")
+    fig = axes[0].figure
+    t = response.time * 1e3
+    events = response.events
+    colors = ("tab:blue", "tab:red")
+    for side, name, color in zip((response.a, response.b), names, colors):
+        if side is None:
+            continue
+        label = f"{name}: {side.model.name}, {side.mass:.0f} kg, {side.speed * 3.6:.4g} km/h"
+        axes[0].plot(t, side.velocity * 3.6, color=color, lw=1.6, label=label)
+        axes[1].plot(t, side.acceleration / G0, color=color, lw=1.6, label=name)
+        if np.isfinite(side.peak_deceleration):
+            axes[1].plot(side.time_of_peak_deceleration * 1e3, -side.peak_deceleration / G0, "o",
+                         color=color, ms=4)
+    t_c, t_sep = events["common_velocity"], events["separation"]
+    for ax in axes[:3]:
+        ax.axhline(0.0, color="0.8", lw=0.6, zorder=0)
+        ax.grid(True, alpha=0.3)
+        if np.isfinite(t_c):
+            ax.axvline(t_c * 1e3, color="0.45", ls="--", lw=0.9)
+        if np.isfinite(t_sep):
+            ax.axvline(t_sep * 1e3, color="0.45", ls=":", lw=0.9)
+    force = response.contact_force / 1e3
+    axes[2].plot(t, force, color="black", lw=1.4)
+    axes[0].set_ylabel("velocity [km/h]")
+    axes[1].set_ylabel("acceleration [g]")
+    axes[2].set_ylabel("contact force [kN]")
+    axes[2].set_xlabel("time [ms]  (dashed: common velocity, dotted: end of contact)")
+    axes[0].legend(fontsize="small", loc="best")
+    contact = (response.time <= t_sep) if np.isfinite(t_sep) else np.ones(t.size, bool)
+    loop = axes[3]
+    loop.plot(response.mutual_crush[contact], force[contact], color="black", lw=1.6)
+    C = response.max_mutual_crush
+    at = np.interp(t_c, response.time, force) if np.isfinite(t_c) else np.nan
+    loop.plot([C], [at], "o", color="black", ms=5,
+              label=f"maximum mutual crush {C:.3g} m at {t_c * 1e3:.3g} ms")
+    loop.set_xlabel("mutual crush [m]")
+    loop.set_ylabel("contact force [kN]")
+    loop.grid(True, alpha=0.3)
+    loop.legend(fontsize="small", loc="upper left")
+    loop.set_title(f"force–mutual-crush loop: ΔE = {response.energy_absorbed / 1e3:.4g} kJ, "
+                   f"e = {response.restitution:.3g}", fontsize="medium")
+    fig.suptitle(title if title is not None else
+                 f"head-on collision, closing speed {response.closing_speed * 3.6:.4g} km/h",
+                 fontsize="medium")
+    return fig, axes

@@ -20,7 +20,7 @@ import numpy as np
 from . import modal
 from ._validation import positive_array
 from .metrics import SWEPT
-from .models import get_model
+from .models.registry import require_linear
 from .models.events import exact_metrics, restitution
 
 __all__ = ["sweep", "SweepResult"]
@@ -92,7 +92,8 @@ def sweep(model, v0, *, chunk=32768, workers=None, **parameters):
     # compiled on first use (cached on disk), so importing crashctl stays light
     from . import _kernels
 
-    cls = get_model(model)
+    cls = require_linear(model, "sweep", "a loop over model.crash(v0).metrics, or "
+                                         "model.events(v0)")
     params = cls._batch_params(parameters)
     v0 = positive_array("v0", v0)
     shape = np.broadcast_shapes(v0.shape, *(a.shape for a in params.values()))

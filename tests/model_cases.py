@@ -25,3 +25,17 @@ V0 = 15.0
 def example(name):
     """The example model of a registered name."""
     return cc.MODELS[name](**CASES[name])
+
+#: nonlinear laws (`crashctl.models.nonlinear`): name -> parameters of a plausible car
+NONLINEAR_CASES = {
+    "power-law": dict(k=8e5, n=1.5, c=5e3, m=1500.0),
+    "two-stage": dict(k1=2e5, k2=1.2e6, d1=0.3, c=1e4, m=1500.0),
+    "three-stage": dict(k1=3e5, k2=1e6, k3=4e5, d1=0.2, d2=0.45, c=8e3, m=1500.0),
+    "rate-damper": dict(k=4e5, c=2e4, alpha=0.5, m=1500.0),
+    "tabulated": dict(crush=(0.0, 0.2, 0.6), force=(0.0, 1e5, 3e5), m=1500.0),
+}
+
+
+def nonlinear_example(name):
+    """The example law of a registered nonlinear name."""
+    return cc.MODELS[name](**NONLINEAR_CASES[name])

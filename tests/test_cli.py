@@ -260,8 +260,10 @@ def test_fit_json(builtin_comparison):
     data = json.loads(out)          # exactly one JSON object
     assert {"model", "parameters", "coefficients", "statistics", "metrics"} <= set(data)
     assert data["model"] == "hybrid1"
-    assert set(data["statistics"]) == {"sse", "rsquare", "adjrsquare", "rmse", "n"}
-    keys = {"max_crush", "time_of_max_crush", "rebound_velocity", "restitution", "peak_deceleration"}
+    assert set(data["statistics"]) == {"sse", "rsquare", "adjrsquare", "rmse", "n", "p", "n_eff",
+                                      "aic", "aicc", "bic"}
+    keys = {"max_crush", "time_of_max_crush", "rebound_velocity", "restitution", "peak_deceleration",
+            "time_of_peak_deceleration"}
     assert set(data["metrics"]["test"]) == keys and set(data["metrics"]["model"]) == keys
     r = builtin_comparison["hybrid1"]
     for k, v in r.parameters.items():
@@ -960,3 +962,55 @@ def test_collide_refuses_what_it_cannot_do(tmp_path):
     assert_one_line_error(status, out, err, "no such model file")
     status, out, err = run("collide", "barrier", "barrier", "--v-a", "40")
     assert_one_line_error(status, out, err, "has no unit")
+
+
+# ---------------------------------------------------------------------------
+# across impact speeds, and the figure of a collision
+
+def test_fit_across_speeds_from_the_command_line(tmp_path):
+    status, out, err = run("fit", "builtin:camry-9692", "builtin:camry-8545", "--model",
+                           "kelvin+unloading", "--predict", "48kmh", "--json", "-q")
+    assert status == 0, err
+    data = json.loads(out)
+    expected = cc.fitting.fit_speeds("kelvin+unloading",
+                                     [cc.datasets.camry_9692(), cc.datasets.camry_8545()])
+    assert data["laws"] == expected.laws and data["model"] == "kelvin+unloading"
+    for name, law in expected.parameters.items():
+        assert close(data["parameters"][name]["reference"], law.reference, rel=1e-6)
+    (p,) = data["predictions"]
+    truth = expected.predict(cc.kmh(48))
+    assert close(p["metrics"]["max_crush"], truth.metrics["max_crush"], rel=1e-6)
+    lo, hi = p["intervals"]["restitution"]
+    assert lo < p["metrics"]["restitution"] < hi
+    assert [t["v0"] for t in data["tests"]] == [pytest.approx(cc.kmh(39.6)),
+                                                 pytest.approx(cc.kmh(56.71))]
+    # text, per-test speeds and masses given in order, and what is refused
+    status, out, err = run("fit", "builtin:camry-9692", "builtin:camry-8545", "--model", "kelvin",
+                           "--v0", "39.6kmh", "--v0", "56.71kmh", "--mass", "1690kg",
+                           "--speed-law", "k=power", "-q")
+    assert status == 0, err
+    assert "laws (given): k power" in out
+    assert_one_line_error(*run("fit", "builtin:camry-9692", "builtin:camry-8545", "--v0", "40kmh",
+                               "--v0", "50kmh", "--v0", "60kmh"), "--v0 is given 3 times for 2")
+    assert_one_line_error(*run("fit", "builtin:camry-1"), "unknown built-in test")
+    assert_one_line_error(*run("fit", "builtin", "--speed-law", "k=cubic"), "a speed law is auto")
+
+
+def test_collide_plot(tmp_path, monkeypatch):
+    saved = []
+    monkeypatch.setattr(cli, "_savefig", lambda fig, path: saved.append((fig, path)))
+    model_file = tmp_path / "car.json"
+    cc.save_model(cc.Kelvin(k=8e5, c=2e4, m=1500.0), model_file)
+    status, out, err = run("collide", model_file, model_file, "--v-a", "50kmh", "--plot",
+                           tmp_path / "c.png", "-q")
+    assert status == 0, err
+    ((fig, path),) = saved
+    assert path == str(tmp_path / "c.png")
+    loop = fig.axes[3]
+    r = cc.collide(cc.Kelvin(k=8e5, c=2e4, m=1500.0), cc.Kelvin(k=8e5, c=2e4, m=1500.0),
+                   cc.kmh(50))
+    x, f = loop.lines[0].get_data()
+    assert max(x) == pytest.approx(r.max_mutual_crush, rel=1e-3)
+    assert max(f) == pytest.approx(r.contact_force.max() / 1e3, rel=1e-9)
+    assert_one_line_error(*run("collide", model_file, "barrier", "--v-a", "50kmh", "--plot",
+                               tmp_path / "c.xyz"), "unknown figure format")

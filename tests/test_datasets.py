@@ -33,9 +33,11 @@ def test_files_are_package_resources():
     folder = datasets.path()
     assert folder.is_dir()
     assert folder.parent == Path(crashctl.datasets.__file__).parent
-    names = sorted(p.name for p in folder.iterdir())
-    assert names == ["README.md", "v10146.093", "v10146.094", "v10146.095", "v10146.099",
-                     "v10146.100", "v10146.EV5"]
+    names = {p.name for p in folder.iterdir()}
+    assert {"README.md", "v10146.093", "v10146.094", "v10146.095", "v10146.099",
+            "v10146.100", "v10146.EV5"} <= names
+    # nothing but the README and channels of test 10146 (occupant channels may sit beside)
+    assert all(n == "README.md" or n.startswith("v10146.") for n in names)
 
 
 def test_prepared_pulse_metadata():
@@ -119,3 +121,62 @@ def test_engine_channel_is_a_different_pulse():
     engine = datasets.nhtsa_10146(95).metrics
     assert engine.peak_deceleration_g > 80          # the engine hits the barrier hard, early
     assert engine.time_of_max_crush < 0.05
+
+
+# ---------------------------------------------------------------------------
+# the barrier archive of test 10146: load cells and engine channels
+
+BARRIER_CELLS = tuple(range(107, 633, 3))
+
+
+def test_barrier_archive_members_are_the_source_files():
+    import zipfile
+
+    archive = datasets.barrier_path()
+    assert archive.parent.parent == Path(crashctl.datasets.__file__).parent
+    # shipped in the package: keep it small (2.50 MB for 12.5 MB of text)
+    assert archive.stat().st_size < 3 * 2**20
+    with zipfile.ZipFile(archive) as zf:
+        names = sorted(zf.namelist())
+        expected = sorted(["v10146.EV5", "v10146.095", "v10146.096"]
+                          + [f"v10146.{c:03d}" for c in BARRIER_CELLS])
+        assert names == expected
+        assert all(i.compress_type == zipfile.ZIP_DEFLATED for i in zf.infolist())
+        # copied unchanged: the files also shipped as plain files are byte for byte the same
+        for name in ("v10146.EV5", "v10146.095"):
+            assert zf.read(name) == (datasets.path() / name).read_bytes()
+    assert (archive.parent / "README.md").is_file()
+
+
+def test_engine_channels():
+    top = datasets.nhtsa_10146_engine(95)
+    np.testing.assert_array_equal(top.acceleration, datasets.nhtsa_10146(95).acceleration)
+    assert top.channel.code == "095" and top.v0 == pytest.approx(57.09 / 3.6)
+    bottom_raw = datasets.nhtsa_10146_engine(96, prepared=False)
+    # the bottom channel's record ends at 66.9 ms: its spec says 'no valid data after 67 ms'
+    assert len(bottom_raw) == 1170 and bottom_raw.time[-1] == pytest.approx(0.0669)
+    assert bottom_raw.channel.code == "096" and bottom_raw.mass == 1719.0
+    bottom = datasets.nhtsa_10146_engine(96)
+    # the engine hits the barrier before the cabin: above 80 g within 40 ms, both sensors
+    for pulse in (top, bottom):
+        assert pulse.acceleration_g.min() < -80
+        assert pulse.time[np.argmin(pulse.acceleration)] < 0.04
+    with pytest.raises(ValueError, match="95 .* or 96"):
+        datasets.nhtsa_10146_engine(93)
+
+
+def test_barrier_force_datasets():
+    force = datasets.nhtsa_10146_barrier_force()
+    raw = datasets.nhtsa_10146_barrier_force(prepared=False)
+    assert len(force.channels) == 176 and force.filter_class == 60.0
+    assert len(raw) == 3500 and len(force) == 3000
+    assert datasets.nhtsa_10146_barrier_force(cfc=180).filter_class == 180.0
+    # the peak of the CFC 60 sum lies within 10 % of the raw one, its impulse within 0.2 %
+    assert 0.9 * raw.peak_force < force.peak_force < raw.peak_force
+    assert force.impulse() == pytest.approx(raw.impulse(), rel=2e-3)
+    camry = datasets.camry_8545_barrier_force()
+    pulse = datasets.camry_8545()
+    np.testing.assert_allclose(camry.time, pulse.time, rtol=0, atol=1e-12)
+    assert camry.test == "8545" and camry.filter_class == 60.0 and camry.is_prepared
+    full = datasets.camry_8545_barrier_force(prepared=False)
+    assert len(full) == len(camry) + 10 and full.time[0] == pytest.approx(-0.01)

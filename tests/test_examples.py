@@ -36,8 +36,8 @@ def pngs(folder):
 
 def test_every_example_is_tested():
     scripts = sorted(p.name for p in EXAMPLES.glob("*.py"))
-    # compatibility.py is run by tests/test_collision.py
-    assert scripts == ["compatibility.py", "design_study.py", "fit_nhtsa_10146.py",
+    # compatibility.py is run by tests/test_collision.py, fidelity.py by tests/test_fidelity.py
+    assert scripts == ["compatibility.py", "design_study.py", "fidelity.py", "fit_nhtsa_10146.py",
                        "hybrid_pole_zero_bode.py", "reproduce_paper.py"]
 
 
@@ -157,7 +157,47 @@ def test_readme_accuracy_table_is_what_the_report_computes():
     readme_table = [line for line in section.splitlines() if line.startswith("|")]
     # regenerate the README's table from `crashctl report`'s summary.md when this fails
     assert readme_table == table, "\n".join(table)
+    assert f"n_eff = {comparison.n_eff:.4g} independent" in " ".join(section.split())
     m = pulse.metrics
     assert f"C = {m.max_crush:.4f} m at t_m = {1e3 * m.time_of_max_crush:.2f} ms" in section
     h1 = comparison["hybrid1"].model
     assert f"k1 = {round(h1.k1):,} N/m".replace(",", " ") in section
+
+
+def _readme_section(title):
+    text = README.read_text(encoding="utf-8")
+    return " ".join(text.split(f"## {title}", 1)[1].split("\n## ", 1)[0].split())
+
+
+def test_readme_channels_figures_are_what_the_code_computes():
+    from crashctl.datasets.occupants import nhtsa_10146_chest
+    from test_fit_signals import DOCUMENTED
+
+    section = _readme_section("More than one channel")
+    pulse = cc.datasets.nhtsa_10146()
+    kin = pulse.integrate()
+    force = cc.datasets.nhtsa_10146_barrier_force()
+    impulse, m_dv = force.impulse(), pulse.mass * kin.metrics.delta_v
+    assert f"impulse is {impulse / 1e3:.2f} kN·s against m·ΔV = {m_dv / 1e3:.2f} kN·s" in section
+    assert f"({impulse / m_dv:.3f}: both channels agree within {100 * (impulse / m_dv - 1):.1f} %)" \
+        in section
+    fd = cc.force_deflection(pulse, force)
+    assert f"{fd.energy / 1e3:.1f} kJ, {fd.ratio:.3f} × ½mv0²" in section
+    # the joint two-mass fits: the figures tests/test_fit_signals.py checks against the code
+    for test, row in DOCUMENTED.items():
+        p, r = row["parameters"], row["rmse"]
+        assert (f"| NHTSA {test} | {p['m1']:.0f} ± " in section
+                and f"| {p['m2']:.0f} ± " in section), test
+        assert f"| {1e3 * r['crush']:.1f} mm | {r['force'] / 1e3:.1f} kN (" in section, test
+    for seat in ("driver", "passenger"):
+        fit = cc.fit_occupant(pulse, nhtsa_10146_chest(seat))
+        par, se = fit.parameters, fit.standard_errors
+        (peak, t_peak), (model, t_model) = fit.measured_peak, fit.model_peak
+        assert (f"| {par['omega']:.2f} ± {se['omega']:.2f} | {par['zeta']:.3f} | "
+                f"{1e3 * par['gap']:.1f} | {fit.rsquare:.3f} | {peak / cc.G0:.2f} g at "
+                f"{1e3 * t_peak:.1f} ms | {model / cc.G0:.2f} g at {1e3 * t_model:.1f} ms |") \
+            in section, seat
+    s = kin.severity
+    assert (f"OLC {s.olc_g:.2f} g, ESW {s.esw / cc.G0:.2f} g, "
+            f"{s.mean_deceleration_to_stop / cc.G0:.2f} g to zero velocity at "
+            f"{1e3 * s.time_to_zero_velocity:.2f} ms") in section

@@ -200,3 +200,57 @@ def test_linear_and_bounded(values, cfc):
     assert y.shape == x.shape and np.all(np.isfinite(y))
     np.testing.assert_allclose(cfc_filter(2.5 * x + 1.0, 1e-4, cfc), 2.5 * y + 1.0,
                                atol=1e-9 * (1 + np.abs(x).max()))
+
+
+# ---------------------------------------------------------------------------
+# a response from impact on, filtered as if preceded by zeros
+
+@pytest.mark.parametrize("cfc, dt", [(60, 1e-4), (180, 1e-4), (60, 1e-3), (1000, 1e-5)])
+@pytest.mark.parametrize("n", [30, 150, 2500])
+def test_filter_from_rest_equals_filtering_after_zeros(cfc, dt, n):
+    # the zeros must outlast the reflection at the start (the padding, 100+ samples)
+    from crashctl.filters import cfc_filter_from_rest
+
+    rng = np.random.default_rng(n)
+    x = rng.normal(size=n) - 3.0
+    zeros = cfc_padding(10 ** 6, dt) + 5
+    expected = cfc_filter(np.concatenate([np.zeros(zeros), x]), dt, cfc)[zeros:]
+    np.testing.assert_allclose(cfc_filter_from_rest(x, dt, cfc), expected, rtol=0, atol=1e-12)
+
+
+def test_filter_from_rest_works_along_an_axis_and_is_linear():
+    from crashctl.filters import cfc_filter_from_rest
+
+    rng = np.random.default_rng(5)
+    X = rng.normal(size=(3, 4, 600))
+    Y = cfc_filter_from_rest(X, 1e-4, 60)
+    for i in range(3):
+        for j in range(4):
+            np.testing.assert_allclose(Y[i, j], cfc_filter_from_rest(X[i, j], 1e-4, 60),
+                                       rtol=0, atol=1e-13)
+    np.testing.assert_allclose(cfc_filter_from_rest(np.moveaxis(X, -1, 0), 1e-4, 60, axis=0),
+                               np.moveaxis(Y, -1, 0), rtol=0, atol=1e-13)
+    a, b = X[0, 0], X[1, 1]
+    np.testing.assert_allclose(cfc_filter_from_rest(2 * a - 3 * b, 1e-4, 60),
+                               2 * Y[0, 0] - 3 * Y[1, 1], rtol=0, atol=1e-12)
+
+
+def test_the_filter_forgets_within_its_memory():
+    # a record cut `_memory` samples past a point is filtered there as the whole record
+    from crashctl.filters import _memory, cfc_filter_from_rest
+
+    t = np.arange(0.0, 0.3, 1e-4)
+    x = np.sin(40 * t) * np.exp(-5 * t) + 0.2 * np.sin(900 * t)
+    full = cfc_filter_from_rest(x, 1e-4, 60)
+    stop = 800
+    cut = cfc_filter_from_rest(x[:stop + _memory(1e-4, 60)], 1e-4, 60)
+    np.testing.assert_allclose(cut[:stop + 1], full[:stop + 1], rtol=0, atol=1e-11)
+
+
+def test_bandwidth_is_j211_table_1():
+    from crashctl.filters import cfc_bandwidth
+
+    assert [cfc_bandwidth(c) for c in (60, 180, 600, 1000)] == [100.0, 300.0, 1000.0, 1650.0]
+    assert cfc_bandwidth(30) == pytest.approx(50.0)
+    # the two-pass filter is close to -3 dB there
+    assert 20 * np.log10(cfc_magnitude(cfc_bandwidth(60), 1e-4, 60)) == pytest.approx(-3.0, abs=0.1)

@@ -183,9 +183,25 @@ def test_report_and_dict(nhtsa):
     text = result.report()
     assert "Hybrid2" in text and "RMSE" in text and "max crush" in text
     d = result.as_dict()
-    assert set(d["statistics"]) == {"sse", "rsquare", "adjrsquare", "rmse", "n"}
+    assert set(d["statistics"]) == {"sse", "rsquare", "adjrsquare", "rmse", "n", "p", "aic",
+                                    "aicc", "bic", "n_eff"}
     assert set(d["metrics"]["test"]) == {"max_crush", "time_of_max_crush", "rebound_velocity",
-                                         "restitution", "peak_deceleration"}
+                                         "restitution", "peak_deceleration",
+                                         "time_of_peak_deceleration"}
+    assert d["filter_class"] == result.filter_class
+    st = result.statistics
+    # the information criteria of the crush over the window, by hand
+    n, k = st.n, 3
+    assert (st.p, n) == (k, 3000)
+    assert d["statistics"]["aic"] == pytest.approx(n * np.log(st.sse / n) + 2 * k, rel=1e-12)
+    assert d["statistics"]["bic"] == pytest.approx(n * np.log(st.sse / n) + k * np.log(n), rel=1e-12)
+    assert d["statistics"]["aicc"] == pytest.approx(d["statistics"]["aic"] + 24 / (n - 4), rel=1e-12)
+    assert f"BIC = {st.bic:.6g}" in text
+    assert st.adjrsquare == pytest.approx(1 - st.sse * (n - 1) / (
+        np.sum((result.test.crush - result.test.crush.mean()) ** 2) * (n - k)), rel=1e-12)
+    stats = result.to_pandas("statistics")
+    assert {"k", "AIC", "AICc", "BIC", "n_eff"} <= set(stats.columns)
+    assert stats.loc["crush", "BIC"] == st.bic
 
 
 def test_degenerate_hybrid_is_reported():
@@ -194,6 +210,34 @@ def test_degenerate_hybrid_is_reported():
     result = cc.fit("hybrid1", synthetic(truth))
     assert any("degenerates to a Kelvin model" in n for n in result.notes)
     assert result.statistics.rmse < 1e-4
+
+
+def test_parameters_the_data_do_not_determine_are_reported():
+    # with 1 mm of noise on a Kelvin test, the hybrid's k2 runs far out but not to
+    # its bound, and its standard error exceeds its value
+    truth = cc.Kelvin(k=3.0e5, c=2.5e4, m=1700.0)
+    result = cc.fit("hybrid1", synthetic(truth, noise=1e-3, seed=3))
+    se, k2 = result.standard_errors["k2"], result.parameters["k2"]
+    assert se > k2
+    notes = [n for n in result.notes if n.startswith("not determined by the data")]
+    assert len(notes) == 1 and "k2 = " in notes[0]
+    assert f"note: {notes[0]}" in result.report()
+    # k1 and c are determined within 0.1 %
+    assert result.standard_errors["k1"] < 1e-3 * result.parameters["k1"]
+    assert not any("k1 =" in n or "c =" in n for n in notes)
+    # a mass split at its bound is reported by the mass it gives
+    two = cc.fit("two-mass", synthetic(truth, noise=1e-3, seed=3))
+    share = two.parameters["m1"] / 1700.0
+    if abs(share - 0.02) < 1e-4:
+        assert any(n.startswith("m1 ran to its search bound") for n in two.notes)
+    else:
+        assert not any(n.startswith("m1 ran to") for n in two.notes)
+
+
+def test_the_notes_of_a_well_determined_fit_are_empty(nhtsa):
+    result = cc.fit("hybrid1", nhtsa)
+    assert result.notes == ()
+    assert all(result.standard_errors[k] < 0.05 * result.parameters[k] for k in ("k1", "k2", "c"))
 
 
 @pytest.mark.parametrize("kwargs, error, message", [

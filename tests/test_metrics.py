@@ -478,3 +478,30 @@ def test_peak_deceleration_g():
     t = np.linspace(0.0, 0.3, 301)
     met = crash_metrics(t, *spring_mass(20.0, 10.0, t))
     assert met.peak_deceleration_g == met.peak_deceleration / G0
+
+
+def test_the_compared_metrics_include_the_peak_and_its_time():
+    from crashctl.metrics import COMPARED, METRICS, SWEPT
+
+    assert COMPARED[-2:] == ("peak_deceleration", "time_of_peak_deceleration")
+    assert set(COMPARED) <= {m.key for m in METRICS} and set(COMPARED) <= set(SWEPT)
+    assert set(COMPARED) <= set(CrashMetrics.__dataclass_fields__)
+
+
+def test_a_fit_compares_the_time_of_peak_deceleration_for_test_and_model():
+    import crashctl as cc
+
+    # a hybrid 1 has no jump at impact: its peak lies inside the record
+    truth = cc.Hybrid1(k1=1.2e5, k2=1.4e6, c=3.5e4, m=1700.0)
+    test = truth.crash(15.0, t=np.arange(0.0, 0.25, 1e-4))
+    fitted = cc.Hybrid1(k1=1.0e5, k2=1.6e6, c=3.0e4, m=1700.0)
+    result = cc.fit("hybrid1", test, initial=fitted.parameters)
+    row = result.metrics["time_of_peak_deceleration"]
+    assert row["test"] == test.metrics.time_of_peak_deceleration
+    # the fit recovers the truth, so the model's time is the test's to sub-sample accuracy
+    assert row["model"] == pytest.approx(row["test"], abs=1e-5)
+    assert 0.0 < row["test"] < test.metrics.time_of_max_crush
+    exact = result.model.crash(15.0, t=np.arange(0.0, 0.25, 1e-6)).metrics
+    assert row["model"] == pytest.approx(exact.time_of_peak_deceleration, abs=2e-6)
+    assert result.as_dict()["metrics"]["model"]["time_of_peak_deceleration"] == row["model"]
+    assert "time of peak decel. [ms]" in result.report()

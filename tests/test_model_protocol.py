@@ -15,11 +15,22 @@ from scipy.integrate import solve_ivp
 import crashctl as cc
 from crashctl.models.base import state_space_polynomials
 
-from model_cases import CASES, V0, example
+from model_cases import CASES, NONLINEAR_CASES, V0, example
 
 
 def test_every_registered_model_has_a_case():
     assert set(CASES) == set(cc.MODELS), "add a row to tests/model_cases.py for a new model"
+    assert set(NONLINEAR_CASES) == set(cc.MODELS.nonlinear), \
+        "add a row to NONLINEAR_CASES in tests/model_cases.py for a new nonlinear law"
+    assert not set(CASES) & set(NONLINEAR_CASES)
+
+
+def test_registry_iterates_linear_models_and_finds_nonlinear_ones():
+    assert all(cls.linear for cls in cc.MODELS.values())
+    for name, cls in cc.MODELS.nonlinear.items():
+        assert not cls.linear and name not in list(cc.MODELS)
+        assert cc.MODELS[name] is cls and cc.get_model(name) is cls
+        assert cc.MODELS.all_models()[name] is cls
 
 
 @pytest.mark.parametrize("name", CASES)

@@ -313,3 +313,33 @@ def test_the_bode_plot_has_its_title(paper_hybrids):
     _, axes = plotting.plot_bode(*paper_hybrids, title=None)
     assert axes[0].get_title() == ""
     plt.close("all")
+
+
+def test_plot_speeds_draws_tests_line_and_band():
+    import numpy as np
+
+    truth = cc.Kelvin(k=4e5, c=2e4, m=1500.0)
+    tests = [truth.crash(v, t=np.arange(0, 0.2, 1e-3)) for v in (10.0, 15.0)]
+    fit = cc.fitting.fit_speeds("kelvin", tests)
+    curves = plotting.speed_curves(fit, samples=5)
+    fig, axes = plotting.plot_speeds(fit, curves=curves)
+    assert axes.shape == (6,)
+    # the model's crush grows in proportion to v0; the tests sit on the line
+    x, y = axes[0].lines[0].get_data()
+    assert np.allclose(y / x, y[0] / x[0], rtol=1e-6)
+    points = axes[0].lines[1].get_data()
+    assert np.allclose(points[1], [truth.crash(v).max_crush for v in (10.0, 15.0)], rtol=1e-4)
+    e = curves["restitution"][0]
+    assert np.allclose(curves["energy_dissipated"][0], (1 - e ** 2) * 0.5 * 1500.0 * curves["v0"] ** 2)
+
+
+def test_plot_collision_shows_both_vehicles_and_the_loop():
+    car = cc.Kelvin(k=8e5, c=2e4, m=1500.0)
+    r = cc.collide(car, car.replace(m=2000.0), cc.kmh(50), cc.kmh(30))
+    fig, axes = plotting.plot_collision(r)
+    va, vb = (axes[0].lines[i].get_data()[1] for i in (0, 1))
+    assert va[0] == pytest.approx(50.0) and vb[0] == pytest.approx(30.0)
+    assert min(axes[1].lines[0].get_data()[1]) == pytest.approx(-r.a.peak_deceleration / cc.G0,
+                                                                rel=1e-3)
+    with pytest.raises(TypeError, match="CollisionResponse"):
+        plotting.plot_collision(car.crash(10.0))

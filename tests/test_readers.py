@@ -828,3 +828,60 @@ def test_a_header_unit_that_agrees_is_read():
         f.write_text("time [ms],acceleration [m/s^2]\n0,0.0\n1,-2.0\n2,-4.0\n")
         p = read_csv(f, unit="m/s^2", time_unit="ms", v0=10.0)
         assert p.dt == pytest.approx(1e-3) and p.acceleration[1] == -2.0
+
+
+# ---------------------------------------------------------------------------
+# a vehicle-to-vehicle test: two vehicles, each with its own speed
+
+def _two_vehicle_test(folder):
+    """A synthetic NHTSA vehicle-to-vehicle test in the EV5 format of test 10146."""
+    import crashctl as cc
+
+    a, b = cc.Kelvin(k=8e5, c=2e4, m=1500.0), cc.Kelvin(k=1.2e6, c=3e4, m=2000.0)
+    r = cc.collide(a, b, cc.kmh(50.0), cc.kmh(30.0), t=np.arange(0.0, 0.2, 1e-4))
+    t = np.arange(-100, 2000) * 1e-4
+    folder.mkdir()
+    spec = Path(cc.datasets.path()) / "v10146.EV5"
+    lines = spec.read_text().splitlines()
+    vehicle = lines[lines.index("----- VEHICLE -----") + 1].split("|")
+    rows = []
+    for number, mass, speed in ((1, 1500, "50.0"), (2, 2000, "30.0")):
+        f = list(vehicle)
+        f[0], f[10], f[41] = str(number), str(mass), speed
+        rows.append("|".join(f))
+    test = lines[lines.index("----- TEST -----") + 1].split("|")
+    test[14] = "80.0"                  # the closing speed
+    channel = ("{v}|{c}|AC|NA|FLLR|XG|SEC|G'S|2800|MFG|01/JAN/2020|1000|1||-100|1999|100|AM|P|"
+               "LEFT REAR SEAT CROSSMEMBER X")
+    text = ["# Source: synthetic - Test Number: 99999", "----- EV5 -----", "----- TEST -----",
+            "|".join(test), "----- VEHICLE -----", *rows, "----- INSTRUMENTATION -----",
+            channel.format(v=1, c=1), channel.format(v=2, c=2)]
+    (folder / "v99999.EV5").write_text("\n".join(text) + "\n")
+    for curve, side in ((1, r.a), (2, r.b)):
+        acc = np.concatenate([np.zeros(100), side.acceleration / 9.80665])
+        np.savetxt(folder / f"v99999.{curve:03d}", np.column_stack([t, acc]), delimiter="\t",
+                   fmt="%.7g")
+    return r
+
+
+def test_a_vehicle_to_vehicle_test_gives_each_vehicle_its_own_speed(tmp_path):
+    import crashctl as cc
+    from crashctl.io.nhtsa import nhtsa_vehicles
+
+    r = _two_vehicle_test(tmp_path / "v99999")
+    one = read_nhtsa(tmp_path / "v99999")
+    two = read_nhtsa(tmp_path / "v99999", vehicle=2)
+    # each its own impact speed and test weight, not the closing speed of 80 km/h
+    assert (cc.to_kmh(one.v0), one.mass) == (pytest.approx(50.0), 1500.0)
+    assert (cc.to_kmh(two.v0), two.mass) == (pytest.approx(30.0), 2000.0)
+    assert two.channel.code == "002" and "vehicle 2 of 2" in two.channel.history[0]
+    # the pulse read back integrates to the vehicle's velocity change in the collision
+    kin = two.integrate().window(0.0, None)
+    assert kin.velocity[-1] == pytest.approx(r.b.velocity[-1], abs=2e-3)
+    found = nhtsa_vehicles(tmp_path / "v99999")
+    assert [(n, v["mass"], round(cc.to_kmh(v["speed"]), 6), v["pulse"])
+            for n, v in found.items()] == [(1, 1500.0, 50.0, True), (2, 2000.0, 30.0, True)]
+    with pytest.raises(CrashDataError, match="has no vehicle 3; its VEHICLE section lists 1, 2"):
+        read_nhtsa(tmp_path / "v99999", vehicle=3)
+    with pytest.raises(CrashDataError, match="is of vehicle 1, not vehicle 2"):
+        read_nhtsa(tmp_path / "v99999", 1, vehicle=2)

@@ -14,7 +14,8 @@ from crashctl.errors import CrashctlError, CrashDataError, FitError
 from crashctl.report import ReportError
 
 MODELS = ("kelvin", "maxwell")
-FAST = dict(models=MODELS, figures=False)
+# the fits alone: the barrier force and occupant sections have tests of their own
+FAST = dict(models=MODELS, figures=False, channels=None)
 
 
 @pytest.fixture(scope="module")
@@ -355,7 +356,9 @@ def test_a_comparison_keeps_its_failures(crash, monkeypatch):
     assert [r.name for r in comparison] == ["kelvin"] and len(comparison) == 1
     [failure] = comparison.failures
     assert failure.name == "kelvin+unloading" and failure.reason.endswith(".")
-    assert comparison.table().splitlines()[-1].startswith("   —  kelvin+unloading   not fitted: ")
+    lines = comparison.table().splitlines()
+    assert lines[-2].startswith("   —  kelvin+unloading not fitted: ")
+    assert lines[-1].startswith("ranked by BIC of the crush from impact to separation")
     df = comparison.to_pandas()
     assert df.index.tolist() == ["kelvin", "kelvin+unloading"]
     assert df["rank"].tolist()[0] == 1 and df["rank"].isna().tolist() == [False, True]
@@ -418,8 +421,32 @@ def test_fit_results_show_and_export_their_tables(crash):
     with pytest.raises(ValueError, match="table must be"):
         result.to_pandas("poles")
     comparison = cc.compare(crash, models=("kelvin", "spring-mass"))
-    assert repr(comparison).startswith("Comparison(2 fits, best first by contact RMSE: kelvin ")
+    assert repr(comparison).startswith("Comparison(2 fits, best first by BIC: kelvin ΔBIC 0, ")
     assert comparison._repr_html_().count("<tr>") == 3
     df = comparison.to_pandas()
     assert df.columns.tolist()[:2] == ["rank", "contact RMSE [m]"]
     assert df.loc["spring-mass", "RMSE [m]"] == comparison["spring-mass"].statistics.rmse
+
+
+def test_several_tests_of_one_vehicle_get_a_page_across_speeds(tmp_path):
+    import json
+
+    import numpy as np
+
+    t = np.arange(0.0, 0.25, 1e-3)
+    tests = [cc.Kelvin(k=4e5 * (v / 12) ** -0.5, c=2e4, m=1500.0).crash(v, t=t)
+             for v in (9.0, 12.0, 15.0)]
+    folder = report.write_reports([(k, f"synthetic {i}") for i, k in enumerate(tests)],
+                                  tmp_path / "r", models=("kelvin",), figures=True)
+    text = (folder / "summary.md").read_text()
+    assert "## Across impact speeds" in text and "![" in text and "(speeds.png)" in text
+    data = json.loads((folder / "results.json").read_text())
+    speeds = data["across_speeds"]
+    assert speeds["model"] == "kelvin" and speeds["laws"]["k"] == "power"
+    assert speeds["parameters"]["k"]["exponent"] == pytest.approx(-0.5, abs=1e-5)
+    assert "speeds.png" in data["files"] and (folder / "speeds.png").is_file()
+    # tests of different vehicles get no speed model, and say why
+    other = [tests[0], cc.Kelvin(k=4e5, c=2e4, m=2500.0).crash(12.0, t=t)]
+    folder = report.write_reports([(k, "x") for k in other], tmp_path / "o", models=("kelvin",),
+                                  figures=False)
+    assert "masses differ by" in (folder / "summary.md").read_text()

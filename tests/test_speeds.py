@@ -13,6 +13,7 @@ import pytest
 import crashctl as cc
 from crashctl.datasets.camry import CAMRY_TESTS, camry_8545, camry_9692
 from crashctl.fitting.speeds import SpeedFit, fit_speeds
+from crashctl.metrics import COMPARED
 
 V_REF = 12.0
 SPEEDS = (9.0, 12.0, 15.0)
@@ -208,9 +209,11 @@ def test_cross_validation_predicts_left_out_tests():
     tests = series(kelvin_at, speeds=(9.0, 11.0, 13.0, 15.0))
     fit = fit_speeds("kelvin", tests, laws={"k": "power"})
     cv = fit.cross_validate()
-    assert len(cv.rows) == 4 * 5 and len(cv.fits) == 4
+    assert len(cv.rows) == 4 * len(COMPARED) and len(cv.fits) == 4
     for row in cv.rows:
-        assert abs(row["error_percent"]) < 1e-4, row
+        # a measured peak's time is a sample of the test's 0.5 ms grid, the model's exact
+        tol = 0.1 if row["metric"] == "time_of_peak_deceleration" else 1e-4
+        assert abs(row["error_percent"]) < tol, row
     # the speed-independent baseline misses what the law knows
     crush = [r for r in cv.rows if r["metric"] == "time_of_max_crush"]
     assert max(abs(r["baseline_error_percent"]) for r in crush) > 1.0
@@ -249,7 +252,7 @@ def test_tables():
     assert list(tests["v0"]) == list(SPEEDS)
     assert abs(tests["max_crush error [%]"]).max() < 1.0
     assert len(fit.to_pandas("evidence")) == len(fit.evidence)
-    assert fit.to_pandas("cross_validation").shape[0] == 15
+    assert fit.to_pandas("cross_validation").shape[0] == 3 * len(COMPARED)
     with pytest.raises(ValueError, match="table"):
         fit.to_pandas("nonsense")
     assert "k = " in fit.report() and "evidence" in fit.report()
@@ -310,8 +313,8 @@ def test_a_mass_split_law_and_other_models_are_refused():
     tests = series(kelvin_at)
     with pytest.raises(cc.FitError, match="property of the vehicle"):
         fit_speeds("two-mass", tests, laws={"m1/M": "power"})
-    with pytest.raises(cc.FitError, match="two-phase"):
-        fit_speeds("kelvin+unloading", tests)
+    with pytest.raises(cc.FitError, match="it has its parameters"):
+        fit_speeds(cc.TwoPhase(cc.Kelvin(k=4e5, c=2e4, m=1500.0), k_u=3e6), tests)
     with pytest.raises(cc.FitError, match="at least one test"):
         fit_speeds("kelvin", [])
     with pytest.raises(cc.ModelError):
@@ -358,3 +361,111 @@ def test_the_readme_camry_leave_one_out_figures():
     assert err[("8545", "peak_deceleration")] == pytest.approx(-33.4, abs=0.5)
     # with two tests leaving one out leaves one: the prediction is the speed-independent one
     assert (table["predicted"] == table["baseline"]).all()
+
+
+def test_the_readme_two_phase_leave_one_out_figures():
+    # README "Across impact speeds": kelvin+unloading fitted at one speed, predicting the other
+    fit = fit_speeds("kelvin+unloading", [camry_9692(), camry_8545()], labels=["9692", "8545"])
+    assert fit.laws == {"k": "constant", "c": "power", "k_u": "constant", "x_p": "power"}
+    table = fit.cross_validate().to_pandas()
+    err = table["error_percent"]
+    assert err[("8545", "max_crush")] == pytest.approx(2.1, abs=0.1)
+    assert err[("9692", "max_crush")] == pytest.approx(-1.6, abs=0.1)
+    assert err[("8545", "time_of_max_crush")] == pytest.approx(-3.3, abs=0.2)
+    assert err[("9692", "time_of_max_crush")] == pytest.approx(0.5, abs=0.2)
+    assert err[("8545", "rebound_velocity")] == pytest.approx(-14.8, abs=0.5)
+    assert err[("9692", "rebound_velocity")] == pytest.approx(18.4, abs=0.5)
+    assert err[("8545", "peak_deceleration")] == pytest.approx(-11.1, abs=0.5)
+    assert err[("9692", "peak_deceleration")] == pytest.approx(-32.6, abs=0.5)
+    # one test left: the speed-independent model (x_p in proportion to v0); its loading law
+    # is the baseline's, its unloading law the speed fit's objective (crush and velocity
+    # scaled by their RMS), not crashctl.fit's, so the rebound differs by a few percent
+    loading = table.xs("max_crush", level="metric"), table.xs("time_of_max_crush", level="metric")
+    for rows in loading:
+        np.testing.assert_allclose(rows["predicted"], rows["baseline"], rtol=2e-3)
+    rebound = table.xs("rebound_velocity", level="metric")
+    np.testing.assert_allclose(rebound["predicted"], rebound["baseline"], rtol=0.1)
+
+
+def test_one_test_two_phase_model_scales_its_permanent_crush_with_v0():
+    fit = fit_speeds("kelvin+unloading", [camry_8545()])
+    slow, fast = fit.model_at(11.0), fit.model_at(2 * 11.0)
+    assert fast.x_p == pytest.approx(2 * slow.x_p, rel=1e-12)
+    assert fast.k_u == slow.k_u and fast.loading == slow.loading
+    a, b = slow.crash(11.0).metrics, fast.crash(22.0).metrics
+    assert b.max_crush == pytest.approx(2 * a.max_crush, rel=1e-9)
+    assert b.time_of_max_crush == pytest.approx(a.time_of_max_crush, rel=1e-9)
+    assert b.restitution == pytest.approx(a.restitution, rel=1e-9)
+
+
+# ---------------------------------------------------------------------------
+# two-phase models across speeds
+
+def two_phase_at(v):
+    """Kelvin loading with k ∝ v0^-0.5; k_u ∝ v0^0.3 and x_p ∝ v0^1.2 unloading."""
+    return cc.TwoPhase(cc.Kelvin(k=4e5 * (v / V_REF) ** -0.5, c=2.5e4, m=1500.0),
+                       k_u=3e6 * (v / V_REF) ** 0.3, x_p=0.3 * (v / V_REF) ** 1.2)
+
+
+@pytest.fixture(scope="module")
+def two_phase_series():
+    t = np.arange(0.0, 0.25, 1e-4)
+    return [two_phase_at(v).crash(v, t=t) for v in SPEEDS]
+
+
+def test_two_phase_laws_are_recovered(two_phase_series):
+    fit = fit_speeds("kelvin+unloading", two_phase_series, v_ref=V_REF)
+    assert fit.laws == {"k": "power", "c": "constant", "k_u": "power", "x_p": "power"}
+    truth = {"k": (4e5, -0.5), "c": (2.5e4, None), "k_u": (3e6, 0.3), "x_p": (0.3, 1.2)}
+    for name, (ref, exponent) in truth.items():
+        law = fit.parameters[name]
+        assert law.reference == pytest.approx(ref, rel=1e-6)
+        assert (law.exponent is None) if exponent is None else \
+            law.exponent == pytest.approx(exponent, abs=1e-6)
+    at = fit.model_at(13.5, 1500.0)
+    assert isinstance(at, cc.TwoPhase) and at.x_p == pytest.approx(two_phase_at(13.5).x_p, rel=1e-6)
+    p = fit.predict(13.5)
+    exact = two_phase_at(13.5).crash(13.5).metrics
+    for key in ("max_crush", "separation_time", "rebound_velocity", "restitution"):
+        assert p.metrics[key] == pytest.approx(getattr(exact, key), rel=1e-6)
+    assert {r["stage"] for r in fit.evidence} == {"loading", "unloading"}
+    assert "unloading k_u power, x_p power" in fit.report()
+
+
+def test_two_phase_given_laws_and_the_template_object(two_phase_series):
+    fit = fit_speeds(cc.TwoPhase(cc.Kelvin), two_phase_series,
+                     laws={"k": "power", "k_u": "power", "x_p": "power"}, v_ref=V_REF)
+    assert not fit.evidence and fit.parameters["x_p"].exponent == pytest.approx(1.2, abs=1e-6)
+    # every test is fitted to rounding, and leave-one-out predicts the third from two
+    assert max(r.statistics.rmse for r in fit.tests) < 1e-9
+    cv = fit.cross_validate()
+    crush = [r for r in cv.rows if r["metric"] == "max_crush"]
+    assert len(crush) == 3 and all(np.isfinite(r["baseline"]) for r in crush)
+
+
+def test_a_single_speed_two_phase_fit_is_crashctl_fit():
+    test = cc.datasets.camry_8545()
+    one = fit_speeds("kelvin+unloading", [test])
+    ref = cc.fit("kelvin+unloading", test)
+    for name, value in ref.parameters.items():
+        assert one.tests[0].parameters[name] == pytest.approx(value, rel=1e-9)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(laws={"x_p": "cubic"}), "unknown law 'cubic' for x_p"),
+    (dict(laws={"k_u": "power", "x_p": "power"}), "identify a speed law for at most 1 parameter"),
+    (dict(laws="auto", window="tm"), "fitted stage by stage"),
+])
+def test_bad_two_phase_requests(two_phase_series, kwargs, match):
+    with pytest.raises(cc.FitError, match=match):
+        fit_speeds("kelvin+unloading", two_phase_series[:2], **kwargs)
+
+
+def test_an_unloading_law_that_fits_no_test_is_refused():
+    # a permanent crush constant across speeds lies beyond the slower test's maximum crush
+    tests = [camry_9692(), camry_8545()]
+    with pytest.raises(cc.FitError, match="let x_p follow a law of v0"):
+        fit_speeds("kelvin+unloading", tests, laws="constant")
+    fit = fit_speeds("kelvin+unloading", tests)
+    assert fit.laws["x_p"] == "power"
+    assert fit.tests[0].metrics["max_crush"]["error_percent"] == pytest.approx(0.0, abs=1.0)

@@ -2,20 +2,37 @@
 
 ``nhtsa_v10146``: NHTSA test 10146, a 2018 Toyota Camry LE in the NCAP full
 frontal rigid-barrier test at 57.09 km/h, test weight 1719 kg, sampled at
-10 kHz from -0.05 to 0.2999 s. Five channels of the EV5 ASCII download are
+10 kHz from -0.05 to 0.2999 s. Seven channels of the EV5 ASCII download are
 included: the rear-seat crossmember X accelerometers 093 (left), 094 (right)
-and their redundant twins 099, 100, and the engine-top X accelerometer 095.
+and their redundant twins 099, 100, the engine-top X accelerometer 095, and
+the driver and passenger chest X accelerometers 013 and 059
+(`crashctl.datasets.occupants`).
 NHTSA data is U.S. government work. See ``README.md`` in `path()`.
 
 ``camry_xv50``: two frontal rigid-barrier tests of one Toyota Camry body
 generation, NHTSA 9692 at 39.6 km/h and 8545 at 56.71 km/h (`camry_9692`,
 `camry_8545`), for models across impact speeds; see `crashctl.datasets.camry`.
+Test 8545 also gives its summed barrier force (`camry_8545_barrier_force`).
+
+``frontal``: NHTSA 7504 (2012 Hyundai Accent, 56.2 km/h, 1330 kg) and 7751
+(2012 Kia Rio, 56.1 km/h, 1377 kg), right rear-seat crossmember X, 10 kHz,
+unfiltered (`accent_7504`, `rio_7751`); see `crashctl.datasets.frontal`.
+
+``nhtsa_v10146_barrier``: the barrier side of test 10146, an archive of the
+Fx channels of its 176 barrier load cells with the EV5 specification, and
+the engine X accelerometers 095 (top) and 096 (bottom):
+`nhtsa_10146_barrier_force`, `nhtsa_10146_engine`, `barrier_path`; see
+`crashctl.datasets.barrier`.
 """
 
 from ..io import builtin, read_nhtsa
+from .barrier import (barrier_path, camry_8545_barrier_force, nhtsa_10146_barrier_force,
+                      nhtsa_10146_engine)
 from .camry import camry_8545, camry_9692
+from .frontal import accent_7504, rio_7751
 
-__all__ = ["path", "nhtsa_10146", "camry_9692", "camry_8545"]
+__all__ = ["path", "nhtsa_10146", "camry_9692", "camry_8545", "accent_7504", "rio_7751",
+           "barrier_path", "nhtsa_10146_barrier_force", "nhtsa_10146_engine", "camry_8545_barrier_force"]
 
 
 def path():

@@ -19,6 +19,7 @@ module          what it holds
 ``compare``     `compare`, `Comparison`, `DEFAULT_MODELS`
 ``two_phase``   `fit_two_phase`: a loading law, then its unloading law
 ``speeds``      `fit_speeds`: one model across impact speeds
+``nonlinear``   `fit_nonlinear`: the nonlinear and staged laws
 ==============  ============================================================
 
 A linear model's fit is a grid of starts about the test's own scales, a few
@@ -38,7 +39,8 @@ from ..models import TwoPhase
 from ..models.registry import resolve, spec_name
 from .compare import DEFAULT_MODELS, Comparison, FitFailure, compare
 from .optimiser import _levenberg_marquardt
-from .problem import _Problem, as_kinematics, fit_window, objective_weights
+from .problem import (_Problem, as_kinematics, filter_class, fit_window, measured_signals,
+                      objective_weights, signal_weights)
 from .result import FitResult, GoodnessOfFit, _result, goodness_of_fit
 from .starts import _candidates, _pick_starts
 from .speeds import CrossValidation, LawFit, SpeedFit, SpeedPrediction, fit_speeds
@@ -50,7 +52,8 @@ __all__ = ["fit", "fit_two_phase", "model_name", "compare", "DEFAULT_MODELS", "F
 
 #: the options of `fit` and their defaults
 _OPTIONS = {"window": "end", "objective": "crush", "weights": None, "initial": None,
-            "mass": None, "v0": None, "mass_split": None, "prepare": True}
+            "mass": None, "v0": None, "mass_split": None, "prepare": True, "force": None,
+            "channels": None}
 
 
 def model_name(model):
@@ -70,7 +73,7 @@ def model_name(model):
 
 
 def fit(model, data, *, window="end", objective="crush", weights=None, initial=None,
-        mass=None, v0=None, mass_split=None, prepare=True):
+        mass=None, v0=None, mass_split=None, prepare=True, force=None, channels=None):
     """Fit a crash model to a measured pulse.
 
     Parameters
@@ -100,7 +103,10 @@ def fit(model, data, *, window="end", objective="crush", weights=None, initial=N
         each signal's residual is divided by the signal's RMS over the window,
         so that equal weights mean equal relative importance.
     weights : dict, optional
-        Explicit weights of ``crush``, ``velocity``, ``acceleration`` (overrides `objective`).
+        Explicit weights of ``crush``, ``velocity``, ``acceleration``
+        (overrides `objective`), and of ``force`` and each channel where
+        they are given; a further signal that is not named weighs 1, and
+        weight 0 leaves a signal out.
     initial : dict, optional
         A starting point (physical parameters, SI units) tried before the automatic ones.
     mass : float, optional
@@ -114,7 +120,39 @@ def fit(model, data, *, window="end", objective="crush", weights=None, initial=N
         `TwoMass`: m2, the passenger compartment, where the accelerometer sits).
     prepare : bool, optional
         Prepare a Pulse before integrating it (default True); False fits it
-        as it is.
+        as it is. A force record or channel Pulse is prepared likewise.
+    force : BarrierForce, optional
+        The measured barrier force, fitted together with the test's
+        kinematics against the model's ``barrier_force`` (`TwoMass`: the
+        front element's k1 x1 + c1 x1'; a single mass: m·(−a)). A record
+        that starts before impact, as read, is prepared
+        (`BarrierForce.prepare`) unless it is already or `prepare` is False;
+        one that starts at impact is taken as it is;
+        taken on the test's samples where it has them, else interpolated
+        onto them where it covers the window at a step no coarser than the
+        test's. Where it records a filter class, the model's force is
+        filtered with that class before it is compared. With the force the
+        two masses of `TwoMass` and their split are identified, which the
+        crush of m2 alone leaves open (`TwoMass.equivalents`).
+    channels : dict, optional
+        Further measured signals by the model output each is compared with,
+        among the model's ``extra_outputs`` (`TwoMass`: ``"x1"``, ``"v1"``,
+        ``"a1"``, the front mass m1, e.g. the engine's accelerometer as
+        ``{"a1": pulse}``). A value is a Pulse (prepared as the test is,
+        integrated at its impact speed), Kinematics, or an array of samples
+        [SI units] on the test's times from impact on; its crush, velocity
+        or acceleration is taken as the output's name says (x, v, a). A
+        Pulse's filter class is applied to the model's output as for the
+        force.
+
+    With more than one signal in the objective — crush with the force or a
+    channel, or any objective but crush alone — each signal's residual is
+    divided by that signal's RMS over the window before it is weighted, so
+    that the weights are dimensionless and equal weights mean equal
+    relative importance (the default). The result's
+    ``statistics_by_signal`` holds each signal's statistics in its own unit
+    (N for the force, m/s² for an acceleration channel); the standard
+    errors are those of the weighted, normalised least-squares problem.
 
     Returns
     -------
@@ -137,9 +175,20 @@ def fit(model, data, *, window="end", objective="crush", weights=None, initial=N
     (600000, 20000)
     >>> cc.fit(cc.TwoPhase(cc.Kelvin), cc.TwoPhase(truth, k_u=2e6).crash(15.0)).name
     'kelvin+unloading'
+
+    The crush of m2 and the barrier force identify a two-mass model:
+
+    >>> tm = cc.TwoMass(m1=300.0, m2=1200.0, k1=8e5, k2=1.5e6, c1=1.2e4, c2=2e4)
+    >>> r = tm.crash(15.0)
+    >>> joint = cc.fit("two-mass", r, force=cc.BarrierForce(r.time, r.barrier_force))
+    >>> {k: round(v) for k, v in joint.parameters.items()}
+    {'m1': 300, 'm2': 1200, 'k1': 800000, 'k2': 1500000, 'c1': 12000, 'c2': 20000}
+    >>> sorted(joint.statistics_by_signal)
+    ['acceleration', 'crush', 'force', 'velocity']
     """
     options = dict(window=window, objective=objective, weights=weights, initial=initial,
-                   mass=mass, v0=v0, mass_split=mass_split, prepare=prepare)
+                   mass=mass, v0=v0, mass_split=mass_split, prepare=prepare, force=force,
+                   channels=channels)
     spec = resolve(model)
     fitter = _fitter(spec)
     fixed = [k for k, v in options.items()
@@ -153,7 +202,7 @@ def fit(model, data, *, window="end", objective="crush", weights=None, initial=N
 _SPLIT_SEEDS = (0.1, 0.2, 0.35)
 
 
-def _split_seeds(cls, seg, v0, mass, weights, kin):
+def _split_seeds(cls, seg, v0, mass, weights, kin, measured=()):
     """Starting points of a free mass split, from short fits at fixed splits.
 
     With two masses the cost has wide valleys in which the coupling goes
@@ -165,7 +214,7 @@ def _split_seeds(cls, seg, v0, mass, weights, kin):
     """
     seeds = []
     for share in _SPLIT_SEEDS:
-        fixed = _Problem(cls, seg, v0, mass, weights, share)
+        fixed = _Problem(cls, seg, v0, mass, weights, share, measured=measured)
         starts = _pick_starts(fixed, _candidates(fixed, kin.metrics))
         theta, cost, _, _ = _levenberg_marquardt(fixed, starts, max_iter=3,
                                                  stride=max(1, fixed.t.size // 300))
@@ -206,7 +255,7 @@ def _fitter(spec):
 
 @_fitter.register(type)
 def _(spec):
-    return _LINEAR
+    return _LINEAR if getattr(spec, "linear", True) else _NONLINEAR
 
 
 @_fitter.register(TwoPhase)
@@ -214,7 +263,8 @@ def _(spec):
     return _TWO_PHASE
 
 
-def _fit_linear(cls, data, *, window, objective, weights, initial, mass, v0, mass_split, prepare):
+def _fit_linear(cls, data, *, window, objective, weights, initial, mass, v0, mass_split, prepare,
+                force=None, channels=None):
     """Fit the linear model class `cls` (the body of `fit` for a model class)."""
     kin = as_kinematics(data, v0=v0, mass=mass, prepare=prepare)
     v0 = kin.v0 if v0 is None else float(v0)
@@ -228,10 +278,13 @@ def _fit_linear(cls, data, *, window, objective, weights, initial, mass, v0, mas
     if mass_split is not None and not 0 < float(mass_split) < 1:
         raise FitError(f"mass_split is {masses[0]}/({' + '.join(masses)}) and must lie strictly "
                        f"between 0 and 1, got {mass_split!r}")
-    weights = objective_weights(objective, weights)
     (start, stop), rule = fit_window(kin, window)
     seg = kin.window(start, stop)
-    problem = _Problem(cls, seg, v0, float(mass), weights, mass_split)
+    measured = measured_signals(cls, kin, seg, force, channels, prepare=prepare)
+    weights = signal_weights(objective, weights, [m.name for m in measured])
+    # the model's acceleration is compared after the filter the test's went through
+    problem = _Problem(cls, seg, v0, float(mass), weights, mass_split, measured=measured,
+                       cfc=filter_class(data, prepare=prepare), record_end=kin.time[-1])
     n_free = len(problem.names)
     if seg.time.size < n_free + 2:
         raise FitError(f"the window {start:.4f}–{stop:.4f} s holds {seg.time.size} samples; "
@@ -249,7 +302,8 @@ def _fit_linear(cls, data, *, window, objective, weights, initial, mass, v0, mas
     lead = int(np.argmin(cost))
     polish = theta[lead:lead + 1]
     if problem.fit_split:
-        polish = np.vstack([polish, _split_seeds(cls, seg, v0, float(mass), weights, kin)])
+        polish = np.vstack([polish, _split_seeds(cls, seg, v0, float(mass), weights, kin,
+                                                 measured)])
     theta, cost, it2, normal = _levenberg_marquardt(problem, polish, max_iter=3000)
     best = int(np.argmin(np.where(np.isfinite(cost), cost, np.inf)))
     theta, cost, normal = theta[best:best + 1], cost[best:best + 1], normal[best:best + 1]
@@ -265,7 +319,19 @@ def _fit_two_phase(spec, data, **options):
     return fit_two_phase(spec.loading, data, **options)
 
 
+def _fit_nonlinear(cls, data, *, window, objective, weights, initial, mass, v0, prepare):
+    from .nonlinear import fit_nonlinear
+
+    return fit_nonlinear(cls, data, window=window, objective=objective, weights=weights,
+                         initial=initial, mass=mass, v0=v0, prepare=prepare)
+
+
 _LINEAR = _Fitter(_fit_linear)
+_NONLINEAR = _Fitter(_fit_nonlinear, options=tuple(k for k in _OPTIONS
+                                                  if k not in ("mass_split", "force", "channels")),
+                     refusal="a nonlinear law is fitted to the test's kinematics alone, with "
+                             "a single mass")
 _TWO_PHASE = _Fitter(_fit_two_phase, options=("initial", "mass", "v0", "prepare"),
                      refusal="a two-phase fit chooses its own windows and objective (loading on "
-                             "[0, t_m], unloading to separation)")
+                             "[0, t_m], unloading to separation) and fits the test's kinematics "
+                             "alone")

@@ -43,10 +43,10 @@ from ..sweep import model_metrics
 from ..units import to_kmh
 from .optimiser import _levenberg_marquardt
 from .problem import _LOG_BOUNDS, _Problem, as_kinematics, fit_window, objective_weights
-from .result import goodness_of_fit, _result
+from .result import GoodnessOfFit, goodness_of_fit, _result
 from .starts import _candidates, _pick_starts
 
-__all__ = ["fit_speeds", "SpeedFit", "LawFit", "SpeedPrediction", "CrossValidation", "LAWS",
+__all__ = ["fit_speeds", "SpeedFit", "TwoPhaseSpeedFit", "LawFit", "SpeedPrediction", "CrossValidation", "LAWS",
            "CRITERIA", "MASS_TOLERANCE"]
 
 #: the laws a parameter may follow across impact speeds
@@ -588,14 +588,14 @@ class SpeedFit:
         if not 0 < float(level) < 1:
             raise ModelError(f"level must lie strictly between 0 and 1, got {level!r}")
         model = self._model(self._phi, v0, mass)
-        values = model_metrics(model, v0)
+        values = _metrics_of(model, v0)
         z = NormalDist().inv_cdf(0.5 + float(level) / 2)
         grads = np.empty((len(SWEPT), self._phi.size))
         for q in range(self._phi.size):
             step = np.zeros(self._phi.size)
             step[q] = _METRIC_STEP
-            up = model_metrics(self._model(self._phi + step, v0, mass), v0)
-            down = model_metrics(self._model(self._phi - step, v0, mass), v0)
+            up = _metrics_of(self._model(self._phi + step, v0, mass), v0)
+            down = _metrics_of(self._model(self._phi - step, v0, mass), v0)
             grads[:, q] = [(up[k] - down[k]) / (2 * _METRIC_STEP) for k in SWEPT]
         var = np.einsum("kq,qr,kr->k", grads, self.covariance, grads)
         se = dict(zip(SWEPT, np.sqrt(np.clip(var, 0, None)).tolist()))
@@ -614,7 +614,10 @@ class SpeedFit:
         where the remaining tests identify them, else chosen by the
         criterion between each given law and a constant. With two tests
         each fold keeps a single test, whose model is speed-independent:
-        its prediction is then the baseline itself.
+        its prediction is then the baseline's (for a two-phase model the
+        same loading law; its unloading law comes from the speed fit's own
+        objective, crush and velocity scaled by their RMS, so its rebound
+        can differ from the baseline's by a few percent).
 
         Returns
         -------
@@ -639,14 +642,12 @@ class SpeedFit:
         cached = self._cache.get("cross_validation")
         if cached is not None:
             return cached
-        series = self._series
         n = len(self.speeds)
         if n < 2:
             raise FitError("leave-one-out needs at least two tests; this fit has one")
         rows, fits = [], []
         for i in range(n):
             rest = [j for j in range(n) if j != i]
-            sub = series.subset(rest)
             if self.evidence:
                 laws = "auto"
             else:
@@ -654,16 +655,13 @@ class SpeedFit:
                 laws = (dict(self.laws) if len(varying) <= len(rest) - 1 else
                         {k: law if law == "constant" else (law, "constant")
                          for k, law in self.laws.items()})
-            fold = _fit_series(sub, laws, self.criterion, self.v_ref)
+            fold = self._fold(rest, laws)
             fits.append(fold)
             v0, mass = self.speeds[i], self.masses[i]
-            predicted = model_metrics(fold.model_at(v0, mass), v0)
+            predicted = _metrics_of_safe(lambda: fold.model_at(v0, mass), v0)
             near = min(rest, key=lambda j: abs(np.log(self.speeds[j] / v0)))
-            base_problem = copy.copy(series.problems[near])
-            base_problem.mass = mass
-            base_model = self.model_class(**base_problem.physical(series.singles[near]))
-            baseline = model_metrics(base_model, v0)
-            measured = series.kins[i].metrics
+            baseline = _metrics_of_safe(lambda: self._baseline(near, v0, mass), v0)
+            measured = self._kinematics(i).metrics
             laws_text = _laws_text(fold.laws)
             for key in COMPARED:
                 a = float(getattr(measured, key))
@@ -676,6 +674,20 @@ class SpeedFit:
         result = CrossValidation(rows=tuple(rows), fits=tuple(fits))
         self._cache["cross_validation"] = result
         return result
+
+    def _fold(self, rest, laws):
+        """The fit of the tests `rest` (indices) under `laws`, for leave-one-out."""
+        return _fit_series(self._series.subset(rest), laws, self.criterion, self.v_ref)
+
+    def _baseline(self, near, v0, mass):
+        """The single-test fit of test `near` in a car of `mass`, the speed-independent model at `v0`."""
+        problem = copy.copy(self._series.problems[near])
+        problem.mass = mass
+        return self.model_class(**problem.physical(self._series.singles[near]))
+
+    def _kinematics(self, i):
+        """The measured test i, as fitted."""
+        return self._series.kins[i]
 
     def report(self):
         """A readable text report: laws, parameters, the fit at each test, the evidence.
@@ -707,7 +719,7 @@ class SpeedFit:
         lines.append(f"joint fit: SSE = {st.sse:.6g}, R² = {st.rsquare:.6f}, RMSE = {rmse}, "
                      f"n = {st.n}, {st.p} unknowns")
         lines.append(f"{'test':<14}{'v0 [km/h]':>10}{'mass [kg]':>10}{'RMSE [mm]':>10}"
-                     + "".join(f"{_SHORT[k]:>9}" for k in COMPARED))
+                     + "".join(f"{_SHORT.get(k, k):>9}" for k in COMPARED))
         for label, v0, mass, res in zip(self.labels, self.speeds, self.masses, self.tests):
             lines.append(f"{label:<14}{to_kmh(v0):10.2f}{mass:10.0f}"
                          f"{res.statistics.rmse * 1e3:10.2f}"
@@ -775,8 +787,29 @@ class SpeedFit:
         return self.cross_validate().to_pandas()
 
 
+def _metrics_of(model, v0):
+    """The `SWEPT` metrics of a model at `v0`: exact events for linear and two-phase models."""
+    if isinstance(model, TwoPhase):
+        met = model.crash(float(v0)).metrics
+        return {k: float(getattr(met, k)) for k in SWEPT}
+    return model_metrics(model, v0)
+
+
+def _metrics_of_safe(make, v0):
+    """`_metrics_of` the model `make()` builds; NaN where there is none at that speed.
+
+    A law fitted elsewhere may leave no model at `v0` (a linear law not
+    positive there, an unloading law whose permanent crush exceeds the
+    maximum crush): that prediction does not exist.
+    """
+    try:
+        return _metrics_of(make(), v0)
+    except ModelError:
+        return dict.fromkeys(SWEPT, float("nan"))
+
+
 _SHORT = {"max_crush": "C", "time_of_max_crush": "t_m", "rebound_velocity": "v′",
-          "restitution": "e", "peak_deceleration": "peak"}
+          "restitution": "e", "peak_deceleration": "peak", "time_of_peak_deceleration": "t_peak"}
 
 
 def _error(model, test):
@@ -1055,17 +1088,8 @@ def _fit_series(series, laws, criterion, v_ref):
     return replace(fit, notes=fit.notes + tuple(extra)) if extra else fit
 
 
-def _speed_fit(series, laws, layout, joint, phi, cost, A, iterations, criterion, evidence):
-    """Assemble the `SpeedFit` at the joint optimum."""
-    cls = series.cls
-    N, Q = joint.n_residuals, phi.size
-    sigma2 = cost / max(N - Q, 1)
-    try:
-        cov = np.linalg.inv(A) * sigma2
-    except np.linalg.LinAlgError:
-        cov = np.full((Q, Q), np.nan)
-    units = {s.name: s.unit for s in cls.parameter_specs()}
-    problem0 = series.problems[0]
+def _law_fits(layout, phi, cov, laws, units, split_name=None):
+    """`LawFit` of each parameter of `layout` at the unknowns `phi` with covariance `cov`."""
     parameters = {}
     for j, (name, block) in enumerate(zip(layout.names, layout.blocks)):
         values = lambda b, j=j: layout.law_values(j, b)  # noqa: E731
@@ -1081,7 +1105,7 @@ def _speed_fit(series, laws, layout, joint, phi, cost, A, iterations, criterion,
         C = cov[block, block]
         se_log = float(np.sqrt(max(grad[0] @ C @ grad[0], 0)))
         se_exp = None if exponent is None else float(np.sqrt(max(grad[1] @ C @ grad[1], 0)))
-        if name == problem0.split_name:
+        if name == split_name:
             s = _share(ref_log)
             ref, se_ref, unit = s, s * (1 - s) * se_log, ""
         else:
@@ -1089,6 +1113,21 @@ def _speed_fit(series, laws, layout, joint, phi, cost, A, iterations, criterion,
         parameters[name] = LawFit(law=laws[name], reference=float(ref), reference_se=float(se_ref),
                                   exponent=None if exponent is None else float(exponent),
                                   exponent_se=se_exp, unit=unit)
+    return parameters
+
+
+def _speed_fit(series, laws, layout, joint, phi, cost, A, iterations, criterion, evidence):
+    """Assemble the `SpeedFit` at the joint optimum."""
+    cls = series.cls
+    N, Q = joint.n_residuals, phi.size
+    sigma2 = cost / max(N - Q, 1)
+    try:
+        cov = np.linalg.inv(A) * sigma2
+    except np.linalg.LinAlgError:
+        cov = np.full((Q, Q), np.nan)
+    units = {s.name: s.unit for s in cls.parameter_specs()}
+    problem0 = series.problems[0]
+    parameters = _law_fits(layout, phi, cov, laws, units, problem0.split_name)
 
     thetas, D = layout.theta(phi, series.speeds)
     tests, notes, y, yhat = [], [], [], []
@@ -1220,10 +1259,7 @@ def fit_speeds(model, pulses, laws="auto", *, v_ref=None, criterion="bic", windo
     20000
     """
     spec = resolve(model)
-    if isinstance(spec, TwoPhase):
-        raise FitError(f"fit_speeds fits linear models; {spec.name} is a two-phase model "
-                       "(fit its loading law, or fit each test with crashctl.fit)")
-    if not isinstance(spec, type):
+    if not isinstance(spec, (type, TwoPhase)):
         raise FitError(f"cannot fit {spec!r} across speeds: expected a linear model class")
     if criterion not in CRITERIA:
         raise FitError(f"unknown criterion {criterion!r}; expected one of {', '.join(CRITERIA)}")
@@ -1236,9 +1272,475 @@ def fit_speeds(model, pulses, laws="auto", *, v_ref=None, criterion="bic", windo
                        "dict of parameter → law")
     if v_ref is not None and not (np.isfinite(float(v_ref)) and float(v_ref) > 0):
         raise FitError(f"v_ref must be a finite positive speed in m/s, got {v_ref!r}")
+    if isinstance(spec, TwoPhase):
+        if window != "end" or objective != "crush" or weights is not None:
+            raise FitError(f"a two-phase model is fitted stage by stage, each with its own window "
+                           f"and objective (as crashctl.fit fits {spec.name}); give no window, "
+                           "objective or weights")
+        return _fit_two_phase_speeds(spec, pulses, laws, v_ref=v_ref, criterion=criterion,
+                                     mass_split=mass_split, mass_tolerance=mass_tolerance,
+                                     labels=labels, prepare=prepare)
     series = _series(spec, pulses, window=window, objective=objective, weights=weights,
                      mass_split=mass_split, prepare=prepare, mass_tolerance=mass_tolerance,
                      labels=labels, laws=laws)
     if v_ref is None:
         v_ref = np.exp(np.mean(np.log(series.speeds)))
     return _fit_series(series, laws, criterion, float(v_ref))
+
+
+# ---------------------------------------------------------------------------
+# two-phase models across speeds
+
+#: the unloading law's parameters and their units
+_UNLOADING_UNITS = {"k_u": "N/m", "x_p": "m"}
+_UNLOADING_ROLES = {"k_u": "stiffness", "x_p": "other"}
+#: the residual of a trial unloading law outside the physical range
+_OUTSIDE = 1e3
+
+
+def _split_laws(laws):
+    """(loading laws, unloading laws) of a two-phase request."""
+    if isinstance(laws, str):
+        return laws, laws
+    if not isinstance(laws, dict):
+        raise FitError(f"laws must be 'auto', a law name or a dict of parameter → law, got "
+                       f"{laws!r}")
+    return ({k: v for k, v in laws.items() if k not in _UNLOADING_UNITS},
+            {k: v for k, v in laws.items() if k in _UNLOADING_UNITS})
+
+
+def _unloading_requests(laws, n_tests):
+    """Candidate laws of k_u and x_p, as `_law_requests` gives those of the loading law."""
+    names = tuple(_UNLOADING_UNITS)
+    if isinstance(laws, str):
+        if laws == "auto":
+            auto = _AUTO_LAWS if n_tests > 2 else ("constant", "power")
+            return {n: auto for n in names}, True
+        laws = dict.fromkeys(names, laws)
+    requests = {}
+    for name in names:
+        wanted = laws.get(name, "constant")
+        options = (wanted,) if isinstance(wanted, str) else tuple(wanted)
+        bad = [w for w in options if w not in LAWS]
+        if bad or not options:
+            raise FitError(f"unknown law {bad[0] if bad else wanted!r} for {name}; expected one "
+                           f"of {', '.join(LAWS)} (or laws='auto')")
+        requests[name] = options
+    choice = any(len(o) > 1 for o in requests.values())
+    if not choice:
+        _check_identified({n: o[0] for n, o in requests.items()}, n_tests)
+    return requests, choice
+
+
+class _UnloadingStage:
+    """The tests' unloading phases under the loading laws' models, and their joint residual.
+
+    Each test's residual is that of `crashctl.fit`'s unloading stage: crush
+    and velocity from the test's t_m to its separation, each scaled by its
+    RMS, the model unloading from its own maximum crush.
+    """
+
+    def __init__(self, kins, laws, speeds):
+        from ..models.twophase import unloading_of
+
+        self.speeds = np.asarray(speeds, float)
+        self.items = []
+        for kin, law, v0 in zip(kins, laws, self.speeds):
+            phases = unloading_of(law)
+            loaded = phases.loaded(float(v0))
+            met = kin.metrics
+            seg = kin.window(met.time_of_max_crush, met.separation_time)
+            self.items.append(dict(
+                law=law, kin=kin, seg=seg, phases=phases, loaded=loaded,
+                tau=seg.time - loaded["t_m"],
+                sx=max(float(np.sqrt(np.mean(seg.crush ** 2))), 1e-12),
+                sv=max(float(np.sqrt(np.mean(seg.velocity ** 2))), 1e-12)))
+        self.n_residuals = sum(2 * it["tau"].size for it in self.items)
+        self.data_norm = sum(float(np.sum((it["seg"].crush / it["sx"]) ** 2)
+                                   + np.sum((it["seg"].velocity / it["sv"]) ** 2))
+                             for it in self.items)
+
+    def residuals(self, layout, psi):
+        theta, _ = layout.theta(psi, self.speeds)
+        out = []
+        for i, it in enumerate(self.items):
+            n = 2 * it["tau"].size
+            with np.errstate(over="ignore", invalid="ignore"):
+                k_u, x_p = np.exp(theta[0, i])
+            d, stored = it["loaded"]["deflection"], it["loaded"]["stored"]
+            # outside the physical range (a permanent crush beyond the maximum, more
+            # energy returned than stored) no unloading law exists
+            if not (np.isfinite(k_u) and np.isfinite(x_p) and x_p < d
+                    and 0.5 * k_u * (d - x_p) ** 2 <= stored * (1 + 1e-9)):
+                out.append(np.full(n, _OUTSIDE))
+                continue
+            try:
+                x, v = it["phases"].unloading(it["loaded"], it["tau"], k_u, x_p)
+            except ValueError:
+                out.append(np.full(n, _OUTSIDE))
+                continue
+            out.append(np.concatenate([(x - it["seg"].crush) / it["sx"],
+                                       (v - it["seg"].velocity) / it["sv"]]))
+        return np.concatenate(out)
+
+    def singles(self):
+        """log (k_u, x_p) of each test's own unloading fit (`crashctl.fit`'s second stage)."""
+        from .two_phase import _fit_unloading
+
+        rows = []
+        for it, v0 in zip(self.items, self.speeds):
+            best, unloading, *_ = _fit_unloading(it["law"], it["kin"], it["seg"], float(v0))
+            rows.append(np.log(unloading(best.x)))
+        return np.array(rows)
+
+
+def _jacobian(fun, x, step=1e-7):
+    """Central-difference Jacobian of `fun` at `x`."""
+    cols = []
+    for q in range(x.size):
+        e = np.zeros(x.size)
+        e[q] = step
+        cols.append((fun(x + e) - fun(x - e)) / (2 * step))
+    return np.column_stack(cols)
+
+
+def _fit_unloading_laws(stage, laws, v_ref, singles):
+    """The joint unloading optimum under given laws: layout, unknowns, SSE, Jacobian."""
+    from scipy.optimize import least_squares
+
+    speeds = stage.speeds
+    layout = _Layout(tuple(_UNLOADING_UNITS), _UNLOADING_ROLES, laws, v_ref, speeds.min(),
+                     speeds.max(), None)
+    starts = layout.starts(singles, speeds)
+
+    def fun(q):
+        return stage.residuals(layout, q)
+
+    if speeds.size == 1:
+        # constant laws on one test are its single unloading fit, solved already
+        psi = starts[0]
+        r = fun(psi)
+        return layout, psi, float(r @ r), _jacobian(fun, psi)
+    best = None
+    for q0 in starts:
+        sol = least_squares(fun, q0, bounds=(layout.lower, layout.upper), xtol=1e-14,
+                            ftol=1e-14, gtol=1e-14, max_nfev=2000)
+        if best is None or sol.cost < best.cost:
+            best = sol
+    return layout, best.x, float(2 * best.cost), best.jac
+
+
+def _covariance(J, sse, n):
+    Q = J.shape[1]
+    try:
+        return np.linalg.inv(J.T @ J) * (sse / max(n - Q, 1))
+    except np.linalg.LinAlgError:
+        return np.full((Q, Q), np.nan)
+
+
+def _fit_unloading_series(stage, laws, criterion, v_ref, singles):
+    """The unloading laws (chosen by the criterion where asked) and their evidence."""
+    n = stage.speeds.size
+    requests, choose = _unloading_requests(laws, n)
+    if not choose:
+        chosen = {k: v[0] for k, v in requests.items()}
+        fit = _fit_unloading_laws(stage, chosen, v_ref, singles)
+        if not np.all(stage.residuals(fit[0], fit[1]) != _OUTSIDE):
+            raise FitError(f"the unloading laws {_laws_text(chosen)} fit no unloading at every "
+                           "test: they leave a permanent crush beyond the maximum crush, or more "
+                           "energy returned than the loading law stores, at some test's speed; "
+                           "let x_p follow a law of v0 (or laws='auto')")
+        return chosen, fit, (), None
+    N = stage.n_residuals
+    floor = _EXACT ** 2 * stage.data_norm
+    fits, scores = [], []
+    infeasible = []
+    for s in _candidate_sets(requests, n):
+        fit = _fit_unloading_laws(stage, s, v_ref, singles)
+        aic, bic = _criteria(fit[2], N, fit[0].size, floor)
+        if not np.all(stage.residuals(fit[0], fit[1]) != _OUTSIDE):
+            # the laws leave no unloading at some test: not a fit, whatever its residual
+            fit = (fit[0], fit[1], np.inf, fit[3])
+            aic = bic = np.inf
+            infeasible.append(_laws_text(s))
+        fits.append((s, fit))
+        scores.append({"stage": "unloading", "laws": _laws_text(s), "k": fit[0].size,
+                       "sse": fit[2], "aic": aic, "bic": bic})
+    key = np.array([row[criterion] for row in scores])
+    if not np.isfinite(key).any():
+        raise FitError("no unloading law of those asked fits every test: "
+                       + "; ".join(infeasible) + " leave a permanent crush beyond the maximum "
+                       "crush, or more energy returned than the loading law stores, at some "
+                       "test's speed")
+    best = int(np.flatnonzero(key <= key.min() + _TIE)[0])
+    delta = key - key[best]
+    weight = np.exp(-0.5 * delta)
+    weight /= weight.sum()
+    for row, d, w in zip(scores, delta, weight):
+        row["delta"], row["weight"] = float(d), float(w)
+    evidence = tuple(scores[i] for i in np.argsort(delta, kind="stable"))
+    tied = [scores[i]["laws"] for i in np.flatnonzero(np.abs(delta) <= _TIE) if i != best]
+    notes = []
+    if tied:
+        notes.append(f"unloading: {', '.join(tied)} fit{'s' if len(tied) == 1 else ''} as well "
+                     f"as {scores[best]['laws']}; the tests do not tell the laws apart, "
+                     f"{scores[best]['laws']} is kept")
+    if infeasible:
+        notes.append(f"unloading: {', '.join(infeasible)} leave{'s' if len(infeasible) == 1 else ''}"
+                     " no unloading law at some test (a permanent crush beyond its maximum "
+                     "crush, or more energy returned than stored); not a fit")
+    note = notes or None
+    chosen, fit = fits[best]
+    return chosen, fit, evidence, note
+
+
+def _two_phase_result(model, kin, loading_result, se, n_par):
+    """The `FitResult` of a two-phase model at one test, as `crashctl.fit` reports one."""
+    from .problem import _SIGNALS
+    from .result import FitResult, _gof, _metric_errors
+
+    v0 = kin.v0
+    response = model.crash(v0, t=kin.time)
+    sep = kin.metrics.separation_time
+    contact = kin.time <= sep
+    stats = {s: _gof(getattr(kin, s)[contact], getattr(response, s)[contact], n_par)
+             for s in _SIGNALS}
+    met = response.metrics
+    metrics = _metric_errors(kin.metrics, {k: getattr(met, k) for k in COMPARED})
+    params = {**model.loading.parameters, "k_u": float(model.k_u), "x_p": float(model.x_p)}
+    return FitResult(model=model, parameters=params, standard_errors=se,
+                     statistics=stats["crush"], statistics_by_signal=stats,
+                     window=(0.0, float(sep)), window_rule="two-phase",
+                     objective={"crush": 1.0, "velocity": 1.0},
+                     coefficients=loading_result.coefficients,
+                     equivalents=loading_result.equivalents,
+                     constraints=loading_result.constraints, notes=(), response=response,
+                     test=kin, metrics=metrics, starts=loading_result.starts,
+                     iterations=loading_result.iterations, contact_statistics=stats["crush"])
+
+
+@dataclass(frozen=True, eq=False)
+class TwoPhaseSpeedFit(SpeedFit):
+    """A two-phase model fitted to tests at several impact speeds (see `fit_speeds`).
+
+    Fitted stage by stage, as `crashctl.fit` fits a two-phase model to one
+    test: the loading law jointly over every test's loading phase (0 to its
+    t_m, crush and velocity), its parameters following laws of v0; then the
+    unloading law jointly over every test's unloading phase (t_m to
+    separation, crush and velocity), k_u and x_p following laws of v0 too,
+    each test unloading from the maximum crush of the loading laws' model at
+    its speed. A `SpeedFit` whose `laws` and `parameters` hold both stages'.
+
+    Attributes
+    ----------
+    loading_fit : SpeedFit
+        The loading law across speeds (window ``tm``, objective
+        ``kinematics``), with its own evidence and statistics.
+    unloading_statistics : GoodnessOfFit
+        Of the joint unloading residual (crush and velocity scaled by their
+        RMS per test).
+
+    Notes
+    -----
+    `covariance` is block-diagonal: each stage's from its own residual, the
+    unloading law's conditional on the loading laws (as the standard errors
+    of a single two-phase fit are). Prediction intervals therefore leave out
+    how the loading law's uncertainty moves the fitted unloading law.
+    """
+
+    loading_fit: SpeedFit = field(default=None, repr=False)
+    unloading_statistics: object = field(default=None, repr=False)
+    _unloading: object = field(default=None, repr=False)
+
+    def _model(self, phi, v0, mass):
+        n = self.loading_fit._phi.size
+        law = self.loading_fit._model(phi[:n], v0, mass)
+        layout = self._unloading["layout"]
+        theta = layout.theta(phi[n:], [v0])[0][0, 0]
+        if not np.isfinite(theta).all():
+            bad = [k for k, q in zip(layout.names, theta) if not np.isfinite(q)]
+            raise ModelError(f"the linear law of {', '.join(bad)} is not positive at "
+                             f"{to_kmh(v0):.1f} km/h, outside the fitted speeds "
+                             f"{to_kmh(self.speeds[0]):.1f}–{to_kmh(self.speeds[-1]):.1f} km/h")
+        k_u, x_p = np.exp(theta)
+        if len(self.speeds) == 1:
+            # one test: the speed-independent model, whose crash scales with v0 (a linear
+            # loading law's maximum crush does), keeps the permanent crush in proportion
+            x_p = x_p * v0 / self.speeds[0]
+        return TwoPhase(law, k_u=float(k_u), x_p=float(x_p))
+
+    def model_at(self, v0, mass=None):
+        """The two-phase model of the fitted laws at impact speed `v0`.
+
+        Parameters
+        ----------
+        v0 : float
+            Impact speed [m/s].
+        mass : float, optional
+            Mass [kg]; default the mean of the tests' masses.
+
+        Returns
+        -------
+        TwoPhase
+
+        Raises
+        ------
+        ModelError
+            Also where the unloading laws leave no unloading at `v0` (a
+            permanent crush at or beyond the maximum crush there, more
+            energy returned than the loading law stores).
+        """
+        v0, mass = self._speed_and_mass(v0, mass)
+        model = self._model(self._phi, v0, mass)
+        # the unloading law is checked against the maximum crush at this speed
+        model.switch(v0)
+        return model
+
+    def _fold(self, rest, laws):
+        kins = [self._kinematics(j) for j in rest]
+        return _fit_two_phase_speeds(self.model_class, kins, laws, v_ref=self.v_ref,
+                                     criterion=self.criterion, mass_split=None,
+                                     mass_tolerance=None,
+                                     labels=[self.labels[j] for j in rest], prepare=False)
+
+    def _baseline(self, near, v0, mass):
+        # a linear loading law's crash scales with v0; the unloading law that scales with
+        # it keeps k_u and the permanent crush in proportion to the maximum crush
+        law = self.loading_fit._baseline(near, v0, mass)
+        k_u, x_p = np.exp(self._unloading["singles"][near])
+        return TwoPhase(law, k_u=float(k_u), x_p=float(x_p * v0 / self.speeds[near]))
+
+    def _kinematics(self, i):
+        return self.loading_fit._series.kins[i]
+
+    def report(self):
+        """A readable text report: each stage's laws and evidence, the fit at each test.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> import crashctl as cc
+        >>> t = np.arange(0.0, 0.25, 1e-4)
+        >>> tests = [cc.TwoPhase(cc.Kelvin(k=4e5, c=2.5e4, m=1500.0), k_u=3e6,
+        ...                      x_p=0.03 * v).crash(v, t=t) for v in (10.0, 15.0)]
+        >>> fit = fit_speeds("kelvin+unloading", tests, laws={"x_p": "power"})
+        >>> print(fit.report().splitlines()[0])
+        kelvin+unloading fitted to 2 tests at 36.0–54.0 km/h (v_ref = 44.1 km/h)
+        """
+        lo, hi = self.speed_range
+        lines = [f"{self.name} fitted to {len(self.speeds)} test"
+                 f"{'s' if len(self.speeds) != 1 else ''} at {to_kmh(lo):.1f}"
+                 + (f"–{to_kmh(hi):.1f}" if hi > lo else "")
+                 + f" km/h (v_ref = {to_kmh(self.v_ref):.1f} km/h)"]
+        how = (f"chosen by {self.criterion.upper()}" if self.evidence else "given")
+        loading = {k: v for k, v in self.laws.items() if k not in _UNLOADING_UNITS}
+        unloading = {k: v for k, v in self.laws.items() if k in _UNLOADING_UNITS}
+        lines.append(f"laws ({how}): loading {_laws_text(loading)}; unloading "
+                     f"{_laws_text(unloading)}")
+        lines.append("parameters:")
+        for name, law in self.parameters.items():
+            lines.append(f"  {name:>5} = {law}")
+        st, lt, ut = self.statistics, self.loading_fit.statistics, self.unloading_statistics
+        lines.append(f"loading (0 to t_m, crush and velocity scaled by their RMS): SSE = "
+                     f"{lt.sse:.6g}, n = {lt.n}, {lt.p} unknowns")
+        lines.append(f"unloading (t_m to separation, crush and velocity scaled by their RMS): "
+                     f"SSE = {ut.sse:.6g}, n = {ut.n}, {ut.p} unknowns")
+        lines.append(f"crush from impact to separation: R² = {st.rsquare:.6f}, RMSE = "
+                     f"{st.rmse * 1e3:.4g} mm, n = {st.n}, {st.p} unknowns")
+        lines.append(f"{'test':<14}{'v0 [km/h]':>10}{'mass [kg]':>10}{'RMSE [mm]':>10}"
+                     + "".join(f"{_SHORT.get(k, k):>9}" for k in COMPARED))
+        for label, v0, mass, res in zip(self.labels, self.speeds, self.masses, self.tests):
+            lines.append(f"{label:<14}{to_kmh(v0):10.2f}{mass:10.0f}"
+                         f"{res.statistics.rmse * 1e3:10.2f}"
+                         + "".join(f"{_pct(res.metrics[k]['error_percent']):>9}" for k in COMPARED))
+        if self.evidence:
+            for stage in ("loading", "unloading"):
+                rows = [r for r in self.evidence if r.get("stage") == stage]
+                if not rows:
+                    continue
+                lines.append(f"evidence, {stage} ({self.criterion.upper()}, best first):")
+                for row in rows[:8]:
+                    lines.append(f"  {row['laws']:<40} k = {row['k']:2d}  SSE = {row['sse']:.4g}  "
+                                 f"Δ = {row['delta']:8.2f}  weight = {row['weight']:.3f}")
+        lines += [f"note: {n}" for n in self.notes]
+        return "\n".join(lines)
+
+
+def _fit_two_phase_speeds(spec, pulses, laws, *, v_ref, criterion, mass_split, mass_tolerance,
+                          labels, prepare):
+    """`fit_speeds` of a two-phase template `spec`: the loading stage, then the unloading one."""
+    if not spec.is_template:
+        raise FitError(f"cannot fit {spec!r} across speeds: it has its parameters; give the "
+                       f"model family, {spec.name!r} or TwoPhase({type(spec.loading).__name__})")
+    cls = spec.loading
+    loading_laws, unloading_laws = _split_laws(laws)
+    if not isinstance(pulses, (list, tuple)):
+        pulses = [pulses]
+    kins = [as_kinematics(p, prepare=prepare) for p in pulses]
+    for i, kin in enumerate(kins):
+        met = kin.metrics
+        if not (np.isfinite(met.time_of_max_crush) and np.isfinite(met.separation_time)):
+            raise FitError(f"test {i + 1}: a two-phase fit needs a test that stops and separates "
+                           f"in its record (t_m = {1e3 * met.time_of_max_crush:.4g} ms, "
+                           f"separation = {1e3 * met.separation_time:.4g} ms)")
+    # the unloading request is checked before any fit is spent on a refusal
+    _unloading_requests(unloading_laws, len(kins))
+    series = _series(cls, kins, window="tm", objective="kinematics", weights=None,
+                     mass_split=mass_split, prepare=False, mass_tolerance=mass_tolerance,
+                     labels=labels, laws=loading_laws)
+    if v_ref is None:
+        v_ref = float(np.exp(np.mean(np.log(series.speeds))))
+    loading = _fit_series(series, loading_laws, criterion, float(v_ref))
+    speeds, masses = series.speeds, series.masses
+    laws_at = [loading.model_at(v, m) for v, m in zip(speeds, masses)]
+    try:
+        stage = _UnloadingStage(series.kins, laws_at, speeds)
+    except ModelError as exc:
+        raise FitError(f"the loading laws leave no unloading phase: {exc}") from None
+    singles = stage.singles()
+    chosen, (layout, psi, sse, J), evidence_u, tie_note = _fit_unloading_series(
+        stage, unloading_laws, criterion, float(v_ref), singles)
+    cov_u = _covariance(J, sse, stage.n_residuals)
+    unloading_params = _law_fits(layout, psi, cov_u, chosen, _UNLOADING_UNITS)
+    nl = loading._phi.size
+    Q = nl + psi.size
+    cov = np.zeros((Q, Q))
+    cov[:nl, :nl], cov[nl:, nl:] = loading.covariance, cov_u
+    evidence_l = tuple({"stage": "loading", **row} for row in loading.evidence)
+    notes = [f"loading: {n}" for n in loading.notes]
+    notes += tie_note or []
+    if not np.isfinite(cov_u).all() or np.linalg.cond(J.T @ J) > 1e14:
+        notes.append("unloading: the joint Jacobian is singular: some law's unknowns are not "
+                     "identified by these tests (standard errors unreliable)")
+    fit = TwoPhaseSpeedFit(
+        model_class=spec, laws={**loading.laws, **chosen},
+        parameters={**loading.parameters, **unloading_params}, v_ref=loading.v_ref,
+        speeds=loading.speeds, masses=loading.masses, labels=loading.labels, tests=(),
+        statistics=None, covariance=cov, criterion=criterion,
+        evidence=evidence_l + evidence_u, notes=tuple(notes), _phi=np.concatenate([loading._phi, psi]),
+        _layout=None, _series=None, loading_fit=loading,
+        unloading_statistics=GoodnessOfFit(sse, np.nan, np.nan,
+                                           float(np.sqrt(sse / max(stage.n_residuals - psi.size, 1))),
+                                           stage.n_residuals, psi.size),
+        _unloading={"layout": layout, "psi": psi, "singles": singles})
+    # each test's two-phase fit: the model at its speed, standard errors by the delta method
+    tests, y, yhat = [], [], []
+    thetas, D = layout.theta(psi, speeds)
+    for i, (kin, v0, mass) in enumerate(zip(series.kins, speeds, masses)):
+        try:
+            model = fit.model_at(v0, mass)
+        except ModelError as exc:
+            raise FitError(f"the fitted laws leave no two-phase model at "
+                           f"{to_kmh(v0):.1f} km/h: {exc}") from None
+        cov_theta = D[0, i] @ cov_u @ D[0, i].T
+        se_log = np.sqrt(np.clip(np.diag(cov_theta), 0, None))
+        se = {**loading.tests[i].standard_errors,
+              "k_u": float(model.k_u * se_log[0]), "x_p": float(model.x_p * se_log[1])}
+        result = _two_phase_result(model, kin, loading.tests[i], se, Q)
+        tests.append(result)
+        sep = kin.metrics.separation_time
+        inside = kin.time <= sep
+        y.append(kin.crush[inside])
+        yhat.append(result.response.crush[inside])
+    statistics = goodness_of_fit(np.concatenate(y), np.concatenate(yhat), Q)
+    return replace(fit, tests=tuple(tests), statistics=statistics)

@@ -22,7 +22,7 @@ from .mme import read_mme
 from .nhtsa import read_nhtsa
 from .table import read_csv
 
-__all__ = ["read_test", "prepare_test", "BUILTIN"]
+__all__ = ["read_test", "prepare_test", "BUILTIN", "BUILTIN_TESTS"]
 
 
 def _first_line(path):
@@ -129,6 +129,8 @@ def read_test(path, *, channel=None, average=False, unit=None, time_unit="s", ti
     if path is None or str(path) == BUILTIN:
         ch = 93 if channel is None else channel
         return read_nhtsa(builtin.folder(), ch, average=average), builtin.LABEL
+    if isinstance(path, str) and path.lower().startswith(BUILTIN + ":"):
+        return _builtin_test(path, channel, average)
     source = str(path)
     p = Path(path)
     if not p.exists():
@@ -182,6 +184,32 @@ def read_test(path, *, channel=None, average=False, unit=None, time_unit="s", ti
         return read_mme(p, channel), source
     col = "acceleration" if channel is None else channel
     return read_csv(p, acceleration=col, **table), source
+
+
+#: the built-in tests by name (``builtin:NAME``): NHTSA test number, and Camry dataset or None
+BUILTIN_TESTS = {"nhtsa-10146": None, "camry-9692": 9692, "camry-8545": 8545}
+
+
+def _builtin_test(path, channel, average):
+    """A built-in test named ``builtin:NAME`` (`BUILTIN_TESTS`)."""
+    name = path[len(BUILTIN) + 1:].strip().lower()
+    if name not in BUILTIN_TESTS:
+        raise CrashDataError(f"unknown built-in test {path!r}; the built-in tests are "
+                             + ", ".join(f"{BUILTIN}:{n}" for n in BUILTIN_TESTS)
+                             + f" ({BUILTIN} alone is {BUILTIN}:nhtsa-10146)")
+    number = BUILTIN_TESTS[name]
+    if number is None:
+        ch = 93 if channel is None else channel
+        return read_nhtsa(builtin.folder(), ch, average=average), builtin.LABEL
+    if channel is not None:
+        raise CrashDataError(f"{path} holds one channel (the rear-seat crossmember X pulse, "
+                             "mean of left and right); give no channel")
+    # the Camry curves were filtered and had their bias removed at the source over a
+    # longer span than the 10 ms of record kept: from impact on they are prepared
+    from ..datasets import camry
+
+    pulse = getattr(camry, f"camry_{number}")(prepared=True)
+    return pulse, f"{path}: {pulse.source}"
 
 
 def prepare_test(pulse, *, v0=None, mass=None, sign=1, cfc=60.0, progress=None):

@@ -22,7 +22,7 @@ from .common import (_ACCEL_UNITS, MAX_MASS, MAX_SPEED, _accel_factor, _check_qu
                      _MissingFileError, _number, _read_text, _split, _stat_regular,
                      _time_factor, _unit_key, _user_quantity)
 
-__all__ = ["read_nhtsa"]
+__all__ = ["read_nhtsa", "nhtsa_vehicles"]
 
 
 def _parse_xy(text, path, *, delimiter=None):
@@ -145,7 +145,7 @@ class _Ev5Spec:
             _number(text, path, lineno, "closing speed (field 15)") if text else None,
             MAX_SPEED * 3.6, "km/h", "closing speed (field 15)", path, lineno)
         self.test_line = lineno
-        self.vehicle_mass = {}
+        self.vehicle_mass, self.vehicle_speed = {}, {}
         for lineno, fields in sections["VEHICLE"]:
             if len(fields) < 11:
                 raise CrashDataError(f"VEHICLE row has {len(fields)} fields, expected at least "
@@ -156,6 +156,11 @@ class _Ev5Spec:
                 _number(text, path, lineno, "test weight (field 11)") if text else None,
                 MAX_MASS, "kg", "test weight (field 11)", path, lineno)
             self.vehicle_mass[vehicle] = (mass, lineno)
+            # field 42 is the vehicle's own impact speed (VEHSPD, km/h)
+            speed = fields[41].strip() if len(fields) > 41 else ""
+            self.vehicle_speed[vehicle] = _check_quantity(
+                _number(speed, path, lineno, "vehicle speed (field 42)") if speed else None,
+                MAX_SPEED * 3.6, "km/h", "vehicle speed (field 42)", path, lineno)
         self.channels = {}
         for lineno, fields in sections["INSTRUMENTATION"]:
             channel = _Ev5Channel(fields, path, lineno)
@@ -180,7 +185,7 @@ def _channel_curve(path):
     return int(match.group(1)) if match else None
 
 
-def _select_nhtsa(spec, on_disk, channel):
+def _select_nhtsa(spec, on_disk, channel, vehicle=None):
     """Curve numbers selected by `channel` (sorted), all of them on disk."""
     def describe():
         listed = [spec.channels[c].label if c in spec.channels else f"{c:03d}"
@@ -216,9 +221,11 @@ def _select_nhtsa(spec, on_disk, channel):
 
     if channel is None:
         candidates = [c for c, ch in spec.channels.items()
-                      if ch.is_pulse_candidate and c in on_disk]
+                      if ch.is_pulse_candidate and c in on_disk
+                      and (vehicle is None or ch.vehicle == vehicle)]
         if not candidates:
-            raise CrashDataError("no rear-seat, crossmember or CG X accelerometer of a vehicle "
+            of = "a vehicle" if vehicle is None else f"vehicle {vehicle}"
+            raise CrashDataError(f"no rear-seat, crossmember or CG X accelerometer of {of} "
                                  f"is on disk; choose channel= from: {describe()}", spec.path)
         vehicle = min(spec.channels[c].vehicle for c in candidates)
         candidates = [c for c in candidates if spec.channels[c].vehicle == vehicle]
@@ -265,7 +272,9 @@ def _nhtsa_channel(spec, curve, path, v0, mass):
                                  f"point {ch.first_point} x {ch.time_step_us:g} µs "
                                  f"(line {ch.line})", path, int(lines[0]))
     if v0 is None:
-        for speed in (ch.initial_velocity, spec.closing_speed_kmh):
+        # with two vehicles the TEST row's closing speed is neither vehicle's own speed
+        closing = spec.closing_speed_kmh if len(spec.vehicle_mass) < 2 else None
+        for speed in (ch.initial_velocity, spec.vehicle_speed.get(ch.vehicle), closing):
             if speed is not None and speed > 0:
                 v0 = kmh(speed)
                 break
@@ -273,10 +282,12 @@ def _nhtsa_channel(spec, curve, path, v0, mass):
         vehicle_mass = spec.vehicle_mass.get(ch.vehicle, (None, None))[0]
         if vehicle_mass is not None and vehicle_mass > 0:
             mass = vehicle_mass
+    where = (f", vehicle {ch.vehicle} of {len(spec.vehicle_mass)}"
+             if len(spec.vehicle_mass) > 1 else "")
     info = ChannelInfo(code=ch.code, name=ch.description, unit=ch.y_unit,
                        location=ch.attachment, axis=ch.axis, sample_interval=dt,
                        test=spec.test_number, status=ch.status,
-                       history=(f"read from {Path(path).name} ({spec.title})",))
+                       history=(f"read from {Path(path).name} ({spec.title}{where})",))
     return Pulse(time, value * factor, v0=v0, mass=mass, channel=info, source=str(path))
 
 
@@ -304,7 +315,8 @@ def _mean_pulse(pulses):
                  source=os.pathsep.join(p.source for p in pulses))
 
 
-def read_nhtsa(path, channel=None, *, average=False, v0=None, mass=None, unit=None):
+def read_nhtsa(path, channel=None, *, average=False, v0=None, mass=None, unit=None,
+               vehicle=None):
     """Read a channel of an NHTSA crash test (EV5 ASCII download).
 
     Parameters
@@ -319,19 +331,27 @@ def read_nhtsa(path, channel=None, *, average=False, v0=None, mass=None, unit=No
         the channel description (``'crossmember x'``), or a list of them.
         Default: the primary (status P) rear-seat / crossmember / CG X
         accelerometers of the first vehicle whose files are on disk (the
-        redundant R ones if no primary is there).
+        redundant R ones if no primary is there), or of `vehicle`.
     average : bool, default False
         With several selected channels, return their sample-by-sample mean
         (they must share a time base); otherwise the lowest curve number.
     v0 : float, optional
         Impact speed [m/s]; default the channel's initial velocity in the
-        spec, else the TEST closing speed (both given there in km/h).
+        spec, else its vehicle's own speed (VEHICLE field 42), else, for a
+        test of one vehicle, the TEST closing speed (all in km/h there). In
+        a test of two vehicles each pulse has its own vehicle's speed,
+        never the closing speed.
     mass : float, optional
         Test mass [kg]; default the VEHICLE test weight of the spec.
     unit : str, optional
         Acceleration unit of a bare channel file without spec, default
         ``'g'`` (``"G'S"``, ``'m/s**2'``, ... are accepted). With a spec the
         unit is the spec's; a different `unit` is an error.
+    vehicle : int, optional
+        The vehicle number (VEHNO: 1, 2 in a vehicle-to-vehicle test) whose
+        pulse is read by default, and whose test weight and speed it takes;
+        a `channel` of another vehicle is an error. Default: the first
+        vehicle with a pulse on disk.
 
     Returns
     -------
@@ -360,6 +380,8 @@ def read_nhtsa(path, channel=None, *, average=False, v0=None, mass=None, unit=No
         raise _MissingFileError("no such file or folder", path)
     if not path.is_dir():
         _stat_regular(path)         # a FIFO or device is refused before anything opens it
+    if vehicle is not None and (isinstance(vehicle, bool) or not isinstance(vehicle, (int, np.integer))):
+        raise ValueError(f"vehicle must be a vehicle number (1, 2, ...), got {vehicle!r}")
     spec_path, channel_file = None, None
     if path.is_dir():
         specs = [p for p in _listdir(path) if p.suffix.lower() == ".ev5" and p.is_file()]
@@ -405,7 +427,16 @@ def read_nhtsa(path, channel=None, *, average=False, v0=None, mass=None, unit=No
         return _bare_channel(channel_file, v0=v0, mass=mass, unit="g" if unit is None else unit)
     spec = _Ev5Spec(spec_path)
     on_disk = _nhtsa_files(spec_path.parent, spec_path.stem)
-    curves = _select_nhtsa(spec, on_disk, channel)
+    if vehicle is not None and vehicle not in spec.vehicle_mass:
+        raise CrashDataError(f"has no vehicle {vehicle!r}; its VEHICLE section lists "
+                             f"{', '.join(map(str, sorted(spec.vehicle_mass)))}", spec.path)
+    curves = _select_nhtsa(spec, on_disk, channel, vehicle)
+    if vehicle is not None:
+        other = [c for c in curves if spec.channels[c].vehicle != vehicle]
+        if other:
+            raise CrashDataError(f"channel {spec.channels[other[0]].label} is of vehicle "
+                                 f"{spec.channels[other[0]].vehicle}, not vehicle {vehicle}",
+                                 spec.path)
     if unit is not None:
         for c in curves:
             spec_factor = _ACCEL_UNITS.get(_unit_key(spec.channels[c].y_unit))
@@ -451,3 +482,42 @@ def _bare_channel(path, *, v0, mass, unit):
     info = ChannelInfo(code="" if curve is None else f"{curve:03d}", unit=str(unit),
                        sample_interval=dt, history=(f"read from {Path(path).name} (no spec)",))
     return Pulse(time, value * factor, v0=v0, mass=mass, channel=info, source=str(path))
+
+
+def nhtsa_vehicles(path):
+    """The vehicle numbers an NHTSA test lists, and whether each has a pulse on disk.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The test folder or its ``.EV5`` specification.
+
+    Returns
+    -------
+    dict
+        Vehicle number → ``{"mass": kg or None, "speed": m/s or None,
+        "pulse": bool}`` in the order of the VEHICLE section; two entries
+        for a vehicle-to-vehicle test.
+
+    Examples
+    --------
+    >>> from crashctl import datasets
+    >>> found = nhtsa_vehicles(datasets.path())
+    >>> list(found), found[1]["mass"], round(found[1]["speed"] * 3.6, 2), found[1]["pulse"]
+    ([1], 1719.0, 57.09, True)
+    """
+    path = Path(path)
+    if path.is_dir():
+        specs = [p for p in _listdir(path) if p.suffix.lower() == ".ev5" and p.is_file()]
+        if len(specs) != 1:
+            raise CrashDataError(f"holds {len(specs)} EV5 specifications; give one", path)
+        path = specs[0]
+    spec = _Ev5Spec(path)
+    on_disk = _nhtsa_files(path.parent, path.stem)
+    out = {}
+    for vehicle, (mass, _) in spec.vehicle_mass.items():
+        speed = spec.vehicle_speed.get(vehicle)
+        out[vehicle] = {"mass": mass, "speed": None if speed is None else kmh(speed),
+                        "pulse": any(ch.vehicle == vehicle and ch.is_pulse_candidate
+                                     and c in on_disk for c, ch in spec.channels.items())}
+    return out

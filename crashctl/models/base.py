@@ -134,6 +134,10 @@ class CrashModel:
     compare_two_phase = False
     in_compare = True
     unloads = "structure"
+    #: whether the dynamics are linear (state space `_arrays`): what tf/ss, the modal
+    #: kernels, sweeps and the compiled linear fitter need (`crashctl.models.nonlinear`
+    #: models say False)
+    linear = True
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
@@ -150,8 +154,9 @@ class CrashModel:
         """The declared parameters (`Parameter`), in constructor order."""
         specs = cls.__dict__.get("_specs")
         if specs is None:
+            # fields declared without `parameter` are data (a tabulated law's table)
             specs = tuple(Parameter(name=f.name, **f.metadata[_META])
-                          for f in dataclasses.fields(cls))
+                          for f in dataclasses.fields(cls) if _META in f.metadata)
             cls._specs = specs
         return specs
 

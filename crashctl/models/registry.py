@@ -12,7 +12,7 @@ from collections.abc import Mapping
 
 from ..errors import ModelError
 
-__all__ = ["MODELS", "get_model", "resolve", "TWO_PHASE_SUFFIX"]
+__all__ = ["MODELS", "get_model", "resolve", "require_linear", "TWO_PHASE_SUFFIX"]
 
 TWO_PHASE_SUFFIX = "+unloading"
 
@@ -23,6 +23,13 @@ def _key(name):
 
 class ModelRegistry(Mapping):
     """Model classes by name; aliases are looked up too, iteration gives the names.
+
+    Linear models (``CrashModel.linear``) are the mapping's items: everything
+    that iterates the registry — the command line's model lists, `compare`'s
+    defaults, the report, the figures — takes state-space models. Nonlinear
+    models (`crashctl.models.nonlinear`) register under their names too and
+    are found by lookup (``MODELS["power-law"]``, `get_model`, `resolve`),
+    but are listed separately, by `nonlinear`; `all_models` gives both.
 
     Examples
     --------
@@ -35,8 +42,18 @@ class ModelRegistry(Mapping):
 
     def __init__(self):
         self._classes = {}
+        self._nonlinear = {}
         self._aliases = {}
         self._composites = {}
+
+    @property
+    def nonlinear(self):
+        """The nonlinear model classes by name (not among the mapping's items)."""
+        return dict(self._nonlinear)
+
+    def all_models(self):
+        """Every registered class by name: the linear ones, then the nonlinear ones."""
+        return {**self._classes, **self._nonlinear}
 
     def register_composite(self, suffix, cls):
         """Let ``"<model name><suffix>"`` name ``cls(model class)`` (e.g. ``+unloading``).
@@ -65,14 +82,14 @@ class ModelRegistry(Mapping):
             self._aliases[key] = name
         # the compact spelling of a hyphenated name ("twomass") is an alias too
         self._aliases.setdefault(name.replace("-", ""), name)
-        self._classes[name] = cls
+        (self._classes if getattr(cls, "linear", True) else self._nonlinear)[name] = cls
         return cls
 
     def __getitem__(self, name):
         key = self._aliases.get(_key(name))
         if key is None:
             raise KeyError(name)
-        return self._classes[key]
+        return self._classes.get(key) or self._nonlinear[key]
 
     def __iter__(self):
         return iter(self._classes)
@@ -100,7 +117,7 @@ def get_model(model):
     >>> get_model("kelvin").__name__
     'Kelvin'
     """
-    classes = tuple(MODELS.values())
+    classes = tuple(MODELS.all_models().values())
     if isinstance(model, type) and model in classes:
         return model
     if type(model) in classes:
@@ -108,7 +125,36 @@ def get_model(model):
     try:
         return MODELS[model]
     except (KeyError, TypeError):
-        raise ModelError(f"unknown model {model!r}; expected one of {', '.join(MODELS)}") from None
+        raise ModelError(f"unknown model {model!r}; expected one of "
+                         f"{', '.join(MODELS.all_models())}") from None
+
+
+def require_linear(model, what, instead):
+    """The model class of `model`, or a `ModelError` if it is not a linear model.
+
+    Parameters
+    ----------
+    model : str, model class or model
+        As for `get_model`.
+    what : str
+        What needs a linear model (for the message), e.g. ``"sweep"``.
+    instead : str
+        What works for a nonlinear model instead.
+
+    Examples
+    --------
+    >>> require_linear("kelvin", "sweep", "crash()").__name__
+    'Kelvin'
+    >>> require_linear("power-law", "sweep", "a loop over PowerLaw(...).crash(v0)")
+    Traceback (most recent call last):
+        ...
+    crashctl.errors.ModelError: sweep needs a linear model (state space); PowerLaw ('power-law') is nonlinear: use a loop over PowerLaw(...).crash(v0)
+    """
+    cls = get_model(model)
+    if not getattr(cls, "linear", True):
+        raise ModelError(f"{what} needs a linear model (state space); {cls.__name__} "
+                         f"({cls.name!r}) is nonlinear: use {instead}")
+    return cls
 
 
 def resolve(spec):

@@ -6,6 +6,7 @@ from functools import cached_property
 import numpy as np
 
 from .. import modal
+from ..errors import ModelError
 from ..kinematics import Kinematics
 from . import events
 
@@ -23,6 +24,9 @@ class CrashResponse(Kinematics):
     model : CrashModel
     model_states : ndarray, shape (n_states, T)
         The physical states (named by ``model.state_names``).
+    barrier_force : ndarray
+        The force between the structure and the barrier [N], compression
+        positive.
     """
 
     def __init__(self, model, v0, t):
@@ -161,6 +165,51 @@ class CrashResponse(Kinematics):
                                                      self.model_states)
                       for name, c, d in dampers}
         return stored, dissipated
+
+    @property
+    def barrier_force(self):
+        """The force between the structure and the barrier [N], compression positive.
+
+        A model declares the elements that bear on the barrier in
+        ``barrier_elements`` (the names of springs and dampers of its
+        `_elements`, in parallel between the barrier and the first mass: a
+        two-mass model's front element ``("k1", "c1")``); their forces
+        k δ + c δ' add up to the barrier force. A single-mass model need not
+        declare them: its junctions are massless, so the barrier force is
+        the force on the mass, m·(−a). A linear model's force turns negative
+        where its structure would pull the car back (a damper after the
+        maximum crush): the model's own force, not clipped at zero.
+
+        Raises
+        ------
+        ModelError
+            For a model of several masses that declares no
+            ``barrier_elements``, or declares an element it does not have.
+
+        Examples
+        --------
+        >>> import crashctl as cc
+        >>> r = cc.Kelvin(k=4e5, c=2e4, m=1500.0).crash(15.0)
+        >>> round(float(r.barrier_force[0]))      # the damper's c·v0 at impact
+        300000
+        """
+        model = self.model
+        names = getattr(model, "barrier_elements", None)
+        if names is None:
+            if len(model.parameters_with_role("mass")) > 1:
+                raise ModelError(f"{type(model).__name__} has several masses and declares no "
+                                 f"barrier_elements: its barrier force is not m·(−a) of one "
+                                 f"mass; declare the elements that bear on the barrier")
+            return -model.total_mass * self.acceleration
+        springs, dampers = model._elements({k: np.float64(v) for k, v in model.parameters.items()})
+        rows = {name: k * s for name, k, s in springs}
+        rows.update({name: c * d for name, c, d in dampers})
+        unknown = [n for n in names if n not in rows]
+        if unknown:
+            raise ModelError(f"{type(model).__name__}.barrier_elements names "
+                             f"{', '.join(unknown)}, not among its elements "
+                             f"{', '.join(rows)}")
+        return sum(rows[n] for n in names) @ self.model_states
 
     @property
     def initial_energy(self):

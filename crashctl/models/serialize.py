@@ -14,7 +14,9 @@ that is what a model file holds::
 A two-phase model is named ``"<loading law>+unloading"``; its parameters are
 the loading law's, then ``k_u`` and ``x_p`` (``null`` for the one force
 continuity sets), and ``"plastic": true`` marks `TwoPhase.purely_plastic`.
-A template (a family to fit, ``TwoPhase(Kelvin)``) or a model class has
+A model that carries data besides its parameters (`crashctl.models.nonlinear.Tabulated`:
+its force–deflection table, ``data_fields``) writes it under ``"data"`` as
+lists of numbers. A template (a family to fit, ``TwoPhase(Kelvin)``) or a model class has
 ``"parameters": null``. Floats are written with all their digits, so a
 model loads back equal to the one saved. Whatever cannot be a model — an
 unknown name, a missing, unknown or impossible parameter, a unit other than
@@ -38,7 +40,7 @@ FORMAT = "crashctl-model"
 #: the version of the format this module writes (and the newest it reads)
 VERSION = 1
 
-_KEYS = {"format", "version", "model", "parameters", "units", "plastic", "elastic"}
+_KEYS = {"format", "version", "model", "parameters", "units", "plastic", "elastic", "data"}
 _TWO_PHASE_UNITS = {"k_u": ROLES["stiffness"], "x_p": "m"}
 
 
@@ -96,6 +98,9 @@ def to_dict(model):
     else:
         raise ModelError(f"only crashctl models can be saved, got {model!r} of type "
                          f"{type(model).__name__}")
+    law = model.loading if isinstance(model, TwoPhase) else model
+    if getattr(law, "data_fields", ()):
+        out["data"] = {k: [float(v) for v in getattr(law, k)] for k in law.data_fields}
     out["units"] = _units(model)
     return out
 
@@ -246,6 +251,15 @@ def from_dict(data, where="model"):
         raise ModelError(f"{where}: parameter(s) "
                          f"{', '.join(k for k, v in law_values.items() if v is None)} of "
                          f"{cls.name} must be numbers, got null")
+    data_fields = getattr(cls, "data_fields", ())
+    table = data.get("data")
+    if data_fields:
+        if not isinstance(table, dict) or set(table) != set(data_fields):
+            raise ModelError(f"{where}: {name} needs 'data' with {', '.join(data_fields)} "
+                             f"(lists of numbers), got {table!r:.80}")
+        law_values.update({k: table[k] for k in data_fields})
+    elif table is not None:
+        raise ModelError(f"{where}: {name} takes no 'data'")
     try:
         law = cls(**law_values)
         if not two_phase:

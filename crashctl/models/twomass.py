@@ -22,7 +22,8 @@ class TwoMass(CrashModel):
     m1 is the front structure, m2 the passenger compartment (where the
     accelerometer sits); both start at v0. The crash response's ``crush``,
     ``velocity``, ``acceleration`` are those of m2; ``x1``, ``v1``, ``a1`` and
-    ``relative_crush`` (x2 − x1) are extra outputs.
+    ``relative_crush`` (x2 − x1) are extra outputs; its ``barrier_force`` is
+    the front element's, k1 x1 + c1 x1'.
 
     Parameters
     ----------
@@ -58,6 +59,8 @@ class TwoMass(CrashModel):
     measured = "m2"
     mass_velocities = {"m1": 1, "m2": 3}
     unloads = "front"
+    #: the elements between the barrier and m1: the barrier force is k1 x1 + c1 x1'
+    barrier_elements = ("k1", "c1")
 
     def response_extras(self, rows):
         """m1's crush, velocity, acceleration and the relative crush x2 − x1.

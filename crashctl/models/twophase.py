@@ -390,6 +390,8 @@ class TwoPhase:
         v0 : float
             Impact speed [m/s].
         """
+        if not self.loading.linear:
+            return np.array([0.0, float(v0), 0.0])
         return np.concatenate([v0 * self.loading._system[2], [0.0]])
 
 
@@ -648,7 +650,7 @@ class _WholeStructure(_Unloading):
 
         def loading(z, cmax):
             x = float(crush_row @ z)
-            return z[1] > 0 and x >= cmax - 1e-12 * max(abs(cmax), 1e-9)
+            return z[1] > 0 and x >= cmax - 1e-6 * abs(cmax) - 1e-9
 
         def unloading_force(z, cmax, F):
             x = float(crush_row @ z)
@@ -910,6 +912,68 @@ class _FrontElement(_Unloading):
                         states=[*tm.state_names, "C"], name=model.name)
 
 
+class _NonlinearStructure(_WholeStructure):
+    """A nonlinear single-mass loading law (`crashctl.models.nonlinear`) unloading as a whole.
+
+    The loading phase is the law's own response up to its maximum crush,
+    where the velocity is zero, so the force there is the spring's,
+    F_m = F_s(C), and the energy stored its work, S = ∫0^C F_s dx; the
+    unloading is the same closed form as for a linear law.
+    """
+
+    def loaded(self, v0):
+        law = self.law
+        ev = law.events(v0)
+        C = ev["max_crush"]
+        return dict(t_m=ev["time_of_max_crush"], C=C, deflection=C,
+                    F_m=float(law.spring_force(C)), stored=float(law.spring_energy(C)))
+
+    def metrics(self, response, m):
+        # the loading law's peak up to its maximum crush, not that of its own rebound
+        s = response.switch
+        ev = self.law.events(response.v0)
+        peak, t_peak = ev["peak_loading_deceleration"], ev["time_of_peak_loading_deceleration"]
+        out = super().metrics(response, m)
+        peak_unl = 0.0 if response.model.plastic else s["k_u"] * (s["C"] - s["x_p"]) / \
+            response.model.m
+        if peak_unl > peak:
+            peak, t_peak = peak_unl, s["t_m"]
+        return dataclasses.replace(out, peak_deceleration=peak, time_of_peak_deceleration=t_peak)
+
+    def nlsys(self, model, v0):
+        law = self.law
+        m = model.m
+        unl = model._law_at(v0)
+
+        def growing(x, v, cmax):
+            # x and C integrate the same velocity while loading, so they agree to
+            # round-off; the band must still exceed the finite-difference steps of
+            # an implicit solver's Jacobian (some 1e-8 of the state), or a perturbed
+            # C > x switches the phase inside the Jacobian and the Newton iteration
+            # stalls with C frozen near 0
+            return v > 0 and x >= cmax - 1e-6 * abs(cmax) - 1e-9
+
+        def force(z, F):
+            x, v, cmax = z
+            if growing(x, v, cmax):
+                return max(float(law.contact_force(x, v)), 0.0) if x >= 0 else 0.0
+            if unl is None:  # plastic: the structure holds the car at C against any push
+                return F if (x >= cmax and F > 0) else 0.0
+            return max(unl[0] * (x - unl[1]), 0.0)
+
+        def update(t, z, u, params):
+            F = float(np.atleast_1d(u)[0])
+            a = (F - force(z, F)) / m
+            return np.array([z[1], a, z[1] if growing(*z) else 0.0])
+
+        def output(t, z, u, params):
+            F = float(np.atleast_1d(u)[0])
+            return np.array([z[0], z[1], (F - force(z, F)) / m])
+
+        return ct.nlsys(update, output, inputs=["F"], outputs=["crush", "velocity", "acceleration"],
+                        states=[*law.state_names, "C"], name=model.name)
+
+
 #: what unloads (`CrashModel.unloads`) -> the strategy of a two-phase model of it
 _UNLOADS = {"structure": _WholeStructure, "front": _FrontElement}
 
@@ -930,6 +994,8 @@ def unloading_of(law):
     >>> round(s["C"], 4) == round(s["deflection"], 4)
     True
     """
+    if not getattr(law, "linear", True):
+        return _NonlinearStructure(law)
     try:
         strategy = _UNLOADS[law.unloads]
     except KeyError:
