@@ -15,7 +15,10 @@ power-law loading laws with elastic unloading, warm (after one call), timed
 against python-control simulating the four fitted models once each
 (``ct.input_output_response`` of their ``nlsys``, RK45, on the test's
 3 000 times): the time to fit all four against the time merely to simulate
-them.
+them. (c) The same for `compare`'s default models (the two-phase ones
+simulated with LSODA, as the hybrid loading laws fitted to their Kelvin
+limit make RK45 crawl; the linear ones by ``ct.impulse_response`` of their
+state space).
 
 Timed in interleaved rounds (a batch of crashctl calls, then one baseline
 call) after a warm-up; prints the medians, their ratio, the ratio per round
@@ -165,27 +168,38 @@ def bench_fit(cls, kin, args):
     return ours
 
 
-def bench_compare(pulse, kin, args):
-    comparison = cc.compare(pulse, models=COMPARED)
+def _simulate_once(model, kin, method):
+    """One python-control simulation of a fitted model over the test's times."""
+    if hasattr(model, "nlsys"):
+        ct.input_output_response(model.nlsys(v0=kin.v0), kin.time, 0.0,
+                                 X0=model.initial_state(kin.v0), solve_ivp_method=method)
+    else:
+        with warnings.catch_warnings():
+            # the acceleration output's feedthrough; the crush and velocity are what count
+            warnings.simplefilter("ignore", UserWarning)
+            ct.impulse_response(model.ss(), kin.time, input=0)
+
+
+def bench_compare(pulse, kin, args, models, label, method="RK45"):
+    comparison = cc.compare(pulse, models=models)
 
     def baseline():
         for r in comparison:
-            model = r.model
-            ct.input_output_response(model.nlsys(v0=kin.v0), kin.time, 0.0,
-                                     X0=model.initial_state(kin.v0))
+            _simulate_once(r.model, kin, method)
 
     baseline()
-    ours, n, base, ratios = rounds(lambda: cc.compare(pulse, models=COMPARED), baseline,
+    ours, n, base, ratios = rounds(lambda: cc.compare(pulse, models=models), baseline,
                                    max(1, args.repeat // 8), args.rounds)
-    print(f"(b) compare of {', '.join(COMPARED)}, warm")
+    print(f"{label}, warm")
     print(f"  crashctl.compare                  median {ours * 1e3:8.2f} ms over {n} calls")
-    print(f"  ct.input_output_response x {len(comparison)}      median {base * 1e3:8.2f} ms "
+    print(f"  python-control x {len(comparison):<2}               median {base * 1e3:8.2f} ms "
           f"over {len(ratios)} calls (simulating the fitted models once)")
     print(f"  ratio of the medians              {base / ours:8.1f}x")
     print(f"  ratio per round                   median {statistics.median(ratios):.1f}x, "
           f"range {min(ratios):.1f}-{max(ratios):.1f}x over {len(ratios)} rounds")
     print("  ranking (BIC)                     " + ", ".join(
-        f"{r.name} {1e3 * r.contact_statistics.rmse:.3g} mm" for r in comparison))
+        f"{r.name} {1e3 * r.contact_statistics.rmse:.3g} mm" for r in list(comparison)[:4])
+          + (", ..." if len(comparison) > 4 else ""))
     return ours
 
 
@@ -200,9 +214,12 @@ def main(argv=None):
     pulse = cc.datasets.nhtsa_10146()
     kin = pulse.integrate()
     fits = [bench_fit(cls, kin, args) for cls in (TwoStage, ThreeStage)]
-    warm = bench_compare(pulse, kin, args)
+    warm = [bench_compare(pulse, kin, args, COMPARED, f"(b) compare of {', '.join(COMPARED)}"),
+            bench_compare(pulse, kin, args, cc.fitting.DEFAULT_MODELS,
+                          f"(c) compare of its {len(cc.fitting.DEFAULT_MODELS)} default models",
+                          method="LSODA")]
     print(f"targets: a staged-law fit under 50 ms ({', '.join(f'{1e3 * f:.1f}' for f in fits)} ms), "
-          f"compare warm under 1 s ({warm:.2f} s)")
+          f"compare warm under 1 s ({', '.join(f'{w:.2f}' for w in warm)} s)")
 
 
 if __name__ == "__main__":

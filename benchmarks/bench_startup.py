@@ -8,7 +8,10 @@ Times, each in a fresh subprocess and as the median of several runs:
 - ``crashctl fit builtin`` with the compiled kernels in the cache (warm);
 - ``crashctl fit builtin`` with an empty cache (``NUMBA_CACHE_DIR`` set to a
   new folder for each run), the first run after installing, which compiles
-  the kernels (cold).
+  the kernels (cold);
+- ``crashctl report`` (the Quick start's main job, into a temporary folder),
+  cold and warm: it fits every default model and so compiles more kernels
+  than one fit.
 
 Prints each median with its spread and the difference between ``--help``
 and the numpy import. Targets: help within 0.5 s of numpy, warm fit under
@@ -74,11 +77,18 @@ def main(argv=None):
         help_times += _runs([*command, "--help"], 1, env)
     warm = _runs([*command, "fit", "builtin"], args.repeat, env)
     cold = _runs([*command, "fit", "builtin", "-q"], args.cold_repeat, env, fresh_cache=True)
+    with tempfile.TemporaryDirectory(prefix="crashctl-bench-report-") as out:
+        report = [*command, "report", "-q", "--force", "--out", os.path.join(out, "report")]
+        report_cold = _runs(report, args.cold_repeat, env, fresh_cache=True)
+        _timed(report, env)                   # fills the user's cache with the report's kernels
+        report_warm = _runs(report, args.cold_repeat, env)
 
     print(_line('python -c "import numpy"', numpy_times))
     print(_line("crashctl --help", help_times))
     print(_line("crashctl fit builtin, warm", warm))
     print(_line("crashctl fit builtin, cold", cold))
+    print(_line("crashctl report, cold", report_cold))
+    print(_line("crashctl report, warm", report_warm))
     results = {"help - numpy": statistics.median(help_times) - statistics.median(numpy_times),
                "warm fit": statistics.median(warm), "cold fit": statistics.median(cold)}
     print(f"--help costs {results['help - numpy']:+.3f} s over the numpy import")

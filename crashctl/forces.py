@@ -929,6 +929,8 @@ class ForceDeflection:
         What the curve is of (``'test'``, a model's name).
     origin : str
         Where the force came from.
+    model : CrashModel or None
+        The model of a model's curve (None for a test).
     energy : float
         ∫F dx from impact to the maximum crush [J] (NaN without one).
     kinetic_energy : float
@@ -946,6 +948,7 @@ class ForceDeflection:
     time_of_max_crush: float
     label: str = ""
     origin: str = ""
+    model: object = None
 
     @property
     def energy(self):
@@ -1081,7 +1084,7 @@ def force_deflection(test, force=None, *, prepare=True, label=None):
                                  "force–deflection curve; give v0= and mass=", test.source)
         pulse = prepare_test(test, sign="auto") if prepare and not test.is_prepared else test
         kin = pulse.integrate()
-        default_label = "test"
+        default_label, model = "test", None
     elif isinstance(test, Kinematics):
         kin = test.window(0.0, None) if test.time[0] < 0 else test
         model = getattr(test, "model", None)
@@ -1115,7 +1118,8 @@ def force_deflection(test, force=None, *, prepare=True, label=None):
     return ForceDeflection(_frozen(time), _frozen(crush), _frozen(values), _frozen(work),
                            v0=float(kin.v0), mass=float(kin.mass),
                            time_of_max_crush=float(kin.metrics.time_of_max_crush),
-                           label=default_label if label is None else str(label), origin=origin)
+                           label=default_label if label is None else str(label), origin=origin,
+                           model=model)
 
 
 def _curves(items):
@@ -1180,8 +1184,12 @@ def plot_force_deflection(test_curve, *model_responses, ax=None):
         fig = ax.figure
     for curve in tests:
         ax.plot(curve.crush * 1e3, curve.force / 1e3, color="black", lw=2.0, label=curve.label)
-    for curve in models:
-        ax.plot(curve.crush * 1e3, curve.force / 1e3, lw=1.4, label=curve.label)
+    from .plotting import _model_style
+
+    for i, curve in enumerate(models):
+        # a model keeps the colour and line style it has in the other figures
+        style = {"lw": 1.4} if curve.model is None else _model_style(curve.model, i)
+        ax.plot(curve.crush * 1e3, curve.force / 1e3, label=curve.label, **style)
     ax.axhline(0.0, color="0.8", lw=0.6)
     ax.set_xlabel("crush [mm]")
     ax.set_ylabel("barrier force [kN]")

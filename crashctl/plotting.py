@@ -43,7 +43,8 @@ _SIGNALS = {"acceleration": ("acceleration [g]", 1.0 / G0),
 _TEST_STYLE = {"color": "black", "lw": 2.0}
 #: one colour per registered model, by its place in the registry
 _PALETTE = ("tab:gray", "tab:blue", "tab:green", "tab:red", "tab:orange", "tab:purple",
-            "tab:brown", "tab:pink", "tab:olive", "tab:cyan")
+            "tab:brown", "tab:pink", "tab:olive", "tab:cyan", "navy", "darkgoldenrod",
+            "teal", "crimson", "darkviolet", "sienna")
 
 
 # ---------------------------------------------------------------------------
@@ -112,7 +113,7 @@ def curves(test, *models):
 
 def _registry_position(name):
     """Where a model name stands in the registry (None for an unregistered model)."""
-    names = list(MODELS)
+    names = list(MODELS.all_models())
     return names.index(name) if name in names else None
 
 
@@ -125,7 +126,9 @@ def _linear(model):
 
 
 def _is_system(model):
-    return not isinstance(model, type) and callable(getattr(model, "crush_tf", None))
+    # a nonlinear law has the protocol's crush_tf too, which refuses it
+    return (not isinstance(model, type) and getattr(model, "linear", False)
+            and callable(getattr(model, "crush_tf", None)))
 
 
 def _model_style(model, index):

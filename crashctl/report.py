@@ -853,25 +853,35 @@ def summary_markdown(kin, comparison, *, pulse=None, source=None, command=None, 
         rule = "by the RMSE of the crush over the fitted window"
     else:
         rule = "as `crashctl.compare` ranks them"
+    # the criterion's difference from the best and the parameters it counts, where ranked by one
+    deltas = tuple(getattr(comparison, "deltas", ()) or ()) if criterion is not None else ()
+    ic = criterion.upper().replace("AICC", "AICc") if deltas else ""
+    counted = (f" k is the number of fitted parameters the criterion counts, Δ{ic} its "
+               f"difference from the best model's (above 10: very strong evidence against it)."
+               if deltas else "")
     lines += ["", "## Ranking", "",
-              f"Ranked {rule}. RMSE, R² and adj. R² are those of the crush over each model's "
-              "fitted window (MATLAB `gof` definitions). Errors are model − test, relative to "
-              "the test.", ""]
+              f"Ranked {rule}.{counted} RMSE, R² and adj. R² are those of the crush over each "
+              "model's fitted window (MATLAB `gof` definitions). Errors are model − test, "
+              "relative to the test.", ""]
     failures = tuple(getattr(comparison, "failures", ()))
     # a column for the reasons only where a model failed, so that a complete ranking
     # keeps the table readers (and the README) know
     note = " note |" if failures else ""
-    head = "| rank | model | RMSE [mm] |" + (" contact RMSE [mm] |" if has_contact else "")
+    head = ("| rank | model |" + (f" k | Δ{ic} |" if deltas else "") + " RMSE [mm] |"
+            + (" contact RMSE [mm] |" if has_contact else ""))
     lines += [head + " R² | adj. R² | " + _METRIC_HEAD + note,
-              "|---:|---|---:|" + ("---:|" if has_contact else "") + "---:|---:|" + _METRIC_RULE
+              "|---:|---|" + ("---:|---:|" if deltas else "") + "---:|"
+              + ("---:|" if has_contact else "") + "---:|---:|" + _METRIC_RULE
               + ("---|" if failures else "")]
     for rank, r in enumerate(comparison.results, 1):
         st = r.statistics
         errs = " | ".join(_percent(r.metrics[k]["error_percent"]) for k in COMPARED)
         extra = f" {r.contact_statistics.rmse * 1e3:.2f} |" if has_contact else ""
-        lines.append(f"| {rank} | {r.model.name} | {st.rmse * 1e3:.2f} |{extra} {st.rsquare:.5f} | "
-                     f"{st.adjrsquare:.5f} | {errs} |" + (" |" if failures else ""))
-    blanks = " — |" * (3 + len(COMPARED) + has_contact)
+        score = f" {r.contact_statistics.p} | {deltas[rank - 1]:.1f} |" if deltas else ""
+        lines.append(f"| {rank} | {r.model.name} |{score} {st.rmse * 1e3:.2f} |{extra} "
+                     f"{st.rsquare:.5f} | {st.adjrsquare:.5f} | {errs} |"
+                     + (" |" if failures else ""))
+    blanks = " — |" * (3 + len(COMPARED) + has_contact + 2 * bool(deltas))
     for failure in failures:
         lines.append(f"| — | {failure.name} |{blanks} not fitted: {_cell(failure.reason)} |")
     lines += ["", "## Models", ""]

@@ -131,10 +131,16 @@ def test_report_summary_holds_the_tables(built_report, builtin_comparison):
     for heading in ("## Test", "## Ranking", "## Models", "## Figures"):
         assert heading in text
     best = builtin_comparison.best
-    assert f"| 1 | {best.model.name} | {best.statistics.rmse * 1e3:.2f} |" in text
+    assert (f"| 1 | {best.model.name} | {best.contact_statistics.p} | 0.0 | "
+            f"{best.statistics.rmse * 1e3:.2f} |") in text
+    second = builtin_comparison.results[1]
+    assert (f"| 2 | {second.model.name} | {second.contact_statistics.p} | "
+            f"{builtin_comparison.deltas[1]:.1f} |") in text
     assert report.DEFAULT_MODELS == ("spring-mass", "kelvin", "maxwell", "hybrid1", "hybrid2",
                                      "two-mass", "burgers", "kelvin+unloading",
-                                     "hybrid1+unloading", "hybrid2+unloading")
+                                     "hybrid1+unloading", "hybrid2+unloading",
+                                     "two-stage+unloading", "three-stage+unloading",
+                                     "power-law+unloading")
     for r in builtin_comparison:
         assert f"`{r.model!r}`" in text
     assert f"| maximum dynamic crush C | {best.test.max_crush:.4g} | m |" in text

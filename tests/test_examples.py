@@ -163,6 +163,20 @@ def test_readme_accuracy_table_is_what_the_report_computes():
     assert f"C = {m.max_crush:.4f} m at t_m = {1e3 * m.time_of_max_crush:.2f} ms" in section
     h1 = comparison["hybrid1"].model
     assert f"k1 = {round(h1.k1):,} N/m".replace(",", " ") in section
+    staged = comparison["three-stage+unloading"]
+    law = staged.model.loading
+    flat = " ".join(section.split())
+    assert comparison.best is staged
+    assert (f"rises at k1 = {round(law.k1):,} N/m to {law.spring_force(law.d1) / 1e3:.0f} kN at "
+            f"d1 = {law.d1:.3f} m").replace(",", " ") in flat
+    assert f"to d2 = {law.d2:.3f} m, and stiffens at k3 = " + f"{round(law.k3):,} N/m".replace(",", " ") \
+        in flat
+    assert law.k2 < 1e-3 * law.k1 and any(n.startswith("not determined by the data: k2")
+                                         for n in staged.notes)
+    assert (f"crush RMSE is {1e3 * staged.contact_statistics.rmse:.2f} mm and its t_m within "
+            f"{abs(staged.metrics['time_of_max_crush']['error_percent']):.1f} %; its peak "
+            f"deceleration is still {-staged.metrics['peak_deceleration']['error_percent']:.1f} "
+            f"% low") in flat
 
 
 def _readme_section(title):

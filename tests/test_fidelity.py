@@ -146,3 +146,71 @@ def test_script_writes_its_table(fidelity, tmp_path, capsys):
     out = capsys.readouterr().out
     table = (tmp_path / "fidelity.md").read_text(encoding="utf-8")
     assert "| NHTSA 7751 Rio | two-mass |" in table and table in out
+
+
+# ---- the README's section ---------------------------------------------------
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+
+def _section():
+    text = README.read_text(encoding="utf-8")
+    return text.split("## Staged and nonlinear loading laws, on five tests", 1)[1].split("\n## ", 1)[0]
+
+
+def _cells(line):
+    return [c.strip() for c in line.strip().strip("|").split("|")]
+
+
+def test_readme_table_is_what_the_script_computes(evaluated, fidelity):
+    # each figure within the table's rounding and the optimisers' spread (as above)
+    readme = [_cells(line) for line in _section().splitlines() if line.startswith("| NHTSA")]
+    computed = [_cells(line) for line in fidelity.markdown(evaluated).splitlines()
+                if line.startswith("| NHTSA")]
+    assert [r[:2] for r in readme] == [c[:2] for c in computed]
+    for r, c in zip(readme, computed):
+        for col, (a, b) in enumerate(zip(r[2:7], c[2:7])):
+            tol = 0.05 if col == 4 else 0.15
+            assert float(a.rstrip(" %")) == pytest.approx(float(b.rstrip(" %")), abs=tol), (r, c)
+    flat = " ".join(_section().split())
+    for test, (_, comparison, _) in evaluated.items():
+        best = comparison.best
+        code = test.split()[1]
+        rmse = f"{1e3 * best.contact_statistics.rmse:.2f} mm"
+        assert f"{code} ({rmse})" in flat and f"{best.name} on" in flat, (test, best.name, rmse)
+
+
+def test_readme_reasons_for_the_misses(evaluated):
+    flat = " ".join(_section().split())
+    # the falling force: peak long before t_m, little of it left at t_m
+    lead, left = [], []
+    for test in ("NHTSA 8545 Camry", "NHTSA 7504 Accent", "NHTSA 7751 Rio"):
+        kin = evaluated[test][1].best.test
+        m = kin.metrics
+        lead.append(1e3 * (m.time_of_max_crush - m.time_of_peak_deceleration))
+        i = np.searchsorted(kin.time, m.time_of_max_crush)
+        left.append(100 * -kin.acceleration[i] / m.peak_deceleration)
+    assert f"peaks {min(lead):.0f}–{max(lead):.0f} ms before t_m" in flat
+    assert f"fallen to {min(left):.0f}–{max(left):.0f} % of its peak" in flat
+    # the swings about the best staged fit up to t_m
+    rms = []
+    for test, (_, comparison, _) in evaluated.items():
+        r = comparison["three-stage+unloading"]
+        kin = r.test
+        inside = kin.time <= kin.metrics.time_of_max_crush
+        model = r.model.crash(kin.v0, t=kin.time).acceleration
+        rms.append(np.sqrt(np.mean((kin.acceleration - model)[inside] ** 2)) / cc.G0)
+    assert f"misses it by {min(rms):.1f}–{max(rms):.1f} g RMS" in flat, rms
+    # the Accent's soft unloading spring
+    accent = evaluated["NHTSA 7504 Accent"][1]["kelvin+unloading"]
+    model, test = accent.model, accent.test.metrics
+    response = model.crash(accent.test.v0)
+    mantissa, exponent = f"{model.k_u:.1e}".split("e+0")
+    assert f"k_u = {mantissa}·10{'⁰¹²³⁴⁵⁶⁷⁸⁹'[int(exponent)]} N/m about x_p = {model.x_p:.3f} m" in flat
+    assert (f"separate at {1e3 * response.separation_time:.0f} ms instead of "
+            f"{1e3 * test.separation_time:.0f} ms, rebounding at "
+            f"{abs(response.rebound_velocity):.1f} m/s against the test's "
+            f"{abs(test.rebound_velocity):.2f} m/s") in flat
+    assert (f"unloading phase is short "
+            f"({1e3 * (test.separation_time - test.time_of_max_crush):.1f} ms, "
+            f"e = {test.restitution:.3f})") in flat

@@ -271,12 +271,17 @@ def test_bad_data():
 # -- model specifications, the registry and set-up errors ---------------------------------
 
 def test_default_models_come_from_the_registry():
-    compared = [cls for cls in cc.MODELS.values() if cls.in_compare]
-    two_phase = [cls.name for cls in compared if cls.compare_two_phase]
-    assert fitting.DEFAULT_MODELS == (tuple(cls.name for cls in compared)
+    classes = cc.MODELS.all_models().values()
+    compared = [cls.name for cls in classes if cls.in_compare]
+    two_phase = [cls.name for cls in classes if cls.compare_two_phase]
+    assert fitting.DEFAULT_MODELS == (tuple(compared)
                                       + tuple(cc.TwoPhase(cc.get_model(n)).name for n in two_phase))
     assert "burgers" in fitting.DEFAULT_MODELS
     assert "kelvin+unloading" in fitting.DEFAULT_MODELS
+    # the staged laws are compared with unloading only, the rate damper not at all
+    assert "three-stage+unloading" in fitting.DEFAULT_MODELS
+    assert "three-stage" not in fitting.DEFAULT_MODELS
+    assert not any(n.startswith("rate-damper") for n in fitting.DEFAULT_MODELS)
 
 
 def test_any_model_specification_fits():

@@ -302,3 +302,50 @@ def test_compare_ranks_the_nonlinear_laws_with_the_linear_ones():
 def test_a_collision_refuses_a_nonlinear_law():
     with pytest.raises(cc.ModelError, match="TwoStage is a nonlinear law"):
         cc.collide(nonlinear_example("two-stage"), cc.RIGID_BARRIER, V0)
+
+
+@pytest.fixture(scope="module")
+def staged_comparison():
+    return cc.compare(cc.datasets.nhtsa_10146(),
+                      models=("kelvin+unloading", "two-stage+unloading"))
+
+
+def test_figures_of_a_comparison_show_the_linear_laws_only(staged_comparison):
+    import matplotlib
+    matplotlib.use("Agg")
+    from crashctl import plotting
+
+    items, systems, labels, _ = plotting._systems([staged_comparison], None)
+    assert labels == ["kelvin+unloading: loading law"] and len(systems) == 1
+    fig, ax = plotting.plot_pole_zero(staged_comparison)
+    fig, axes = plotting.plot_bode(staged_comparison)
+    staged_only = cc.compare(cc.datasets.nhtsa_10146(), models=("two-stage+unloading",))
+    with pytest.raises(ValueError, match="none of the models is a linear time-invariant"):
+        plotting.plot_pole_zero(staged_only)
+
+
+def test_force_deflection_curves_keep_each_models_style(staged_comparison):
+    import matplotlib
+    matplotlib.use("Agg")
+    from crashctl import plotting
+    from crashctl.forces import force_deflection, plot_force_deflection
+
+    curves = [force_deflection(r.response, label=r.name) for r in staged_comparison]
+    assert [c.model for c in curves] == [r.model for r in staged_comparison]
+    fig, ax = plot_force_deflection(None, *curves)
+    for line, r in zip(ax.get_lines(), staged_comparison):
+        style = plotting._model_style(r.model, 0)
+        assert line.get_linestyle() == "-." and matplotlib.colors.same_color(line.get_color(),
+                                                                             style["color"])
+    # the staged law and the Kelvin law are told apart by colour
+    assert not matplotlib.colors.same_color(*[line.get_color() for line in ax.get_lines()[:2]])
+
+
+def test_a_staged_fit_says_which_parameters_the_data_do_not_determine():
+    result = cc.fit("three-stage+unloading", cc.datasets.nhtsa_10146())
+    law = result.model.loading
+    # the middle stage is a plateau (k2 ≈ 0) and the damping is near zero: both free
+    assert law.k2 < 1e-3 * law.k1
+    notes = [n for n in result.notes if n.startswith("not determined by the data")]
+    assert any(": k2 = " in n for n in notes) and any(": c = " in n for n in notes)
+    assert not any(": k1 = " in n or ": d1 = " in n for n in notes)

@@ -1,9 +1,13 @@
 """Fit several models to one test and rank them.
 
 The models a comparison fits by default come from the registry: every
-registered model that takes part in comparisons (`CrashModel.in_compare`),
-in registration order, then the two-phase model of each that is also
-compared as a loading law (`CrashModel.compare_two_phase`).
+registered model that takes part in comparisons on its own
+(`CrashModel.in_compare`), in registration order, then the two-phase model
+of every model compared as a loading law (`CrashModel.compare_two_phase`):
+the linear Kelvin and hybrids, and the staged and power-law laws. Those
+are compared with unloading only: a single-phase fit of a nonlinear law
+over the whole record is slow (seconds for an integrated law), and an
+elastic law misses a real car's rebound anyway.
 
 A comparison can also record the models that could not be fitted
 (``failures="record"``), each with the reason, so that one model that fails
@@ -45,9 +49,9 @@ DEFAULT_CRITERION = "bic"
 
 
 def _default_models():
-    compared = [cls for cls in MODELS.values() if cls.in_compare]
-    return (tuple(cls.name for cls in compared)
-            + tuple(TwoPhase(cls).name for cls in compared if cls.compare_two_phase))
+    classes = MODELS.all_models().values()
+    return (tuple(cls.name for cls in classes if cls.in_compare)
+            + tuple(TwoPhase(cls).name for cls in classes if cls.compare_two_phase))
 
 
 #: the models `compare` fits by default (names), from the registry

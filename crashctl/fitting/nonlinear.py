@@ -26,7 +26,7 @@ from ..errors import FitError, ModelError
 from ..metrics import COMPARED
 from .. import modal
 from .problem import _SIGNALS, as_kinematics, fit_window, objective_weights
-from .result import FitResult, _contact_gof, _gof, _metric_errors
+from .result import FitResult, _contact_gof, _gof, _metric_errors, determination_notes
 from .starts import _kelvin_guess
 
 __all__ = ["fit_nonlinear"]
@@ -319,9 +319,9 @@ def _nonlinear_result(model, search, theta, jac, r, kin, seg, window, rule, weig
     notes = [f"{name} ran to its search bound ({params[name]:.3g})"
              for (name, kind), q in zip(search.spec, theta)
              if kind == "log" and (q <= _LOG[0] + 1e-6 or q >= _LOG[1] - 1e-6)]
-    if type(model).__name__ == "Tabulated":
-        notes.append("the law is the test's own loading curve (F = -m a against the crush up "
-                     "to its maximum); nothing was searched")
+    notes += model.fit_notes()
+    at_bound = {n.split(" ran to")[0] for n in notes}
+    notes += determination_notes(search.names, params, se, skip=at_bound)
     response = model.crash(v0, t=kin.time)
     inside = (kin.time >= seg.time[0]) & (kin.time <= seg.time[-1])
     stats = {s: _gof(getattr(seg, s), getattr(response, s)[inside], P) for s in _SIGNALS}

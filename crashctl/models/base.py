@@ -113,8 +113,9 @@ class CrashModel:
     energies). Optional class attributes say how the rest of crashctl treats
     it: ``measured`` (which mass a crash response and a fit refer to, when
     there are several), ``mass_velocities`` (the state holding each mass's
-    velocity, for the kinetic energy), ``compare_two_phase`` (whether
-    `crashctl.compare` also fits it as a two-phase loading law by default),
+    velocity, for the kinetic energy), ``in_compare`` (whether `crashctl.compare`
+    fits it on its own by default), ``compare_two_phase`` (whether it fits
+    it as a two-phase loading law by default),
     ``unloads`` (what unloads in a two-phase model: ``"structure"`` or
     ``"front"``).
     """

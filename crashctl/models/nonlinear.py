@@ -824,6 +824,7 @@ class TwoStage(_PiecewiseLinear):
     """
 
     name = "two-stage"
+    compare_two_phase = True
     k1: float = parameter("stiffness", "stiffness of the first stage")
     k2: float = parameter("stiffness", "stiffness of the second stage")
     d1: float = parameter("other", "crush at which the second stage starts", unit="m")
@@ -872,6 +873,7 @@ class ThreeStage(_PiecewiseLinear):
     """
 
     name = "three-stage"
+    compare_two_phase = True
     k1: float = parameter("stiffness", "stiffness of the first stage")
     k2: float = parameter("stiffness", "stiffness of the second stage")
     k3: float = parameter("stiffness", "stiffness of the third stage")
@@ -931,6 +933,7 @@ class PowerLaw(NonlinearModel):
     """
 
     name = "power-law"
+    compare_two_phase = True
     aliases = ("powerlaw",)
     k: float = parameter("stiffness", "stiffness coefficient", unit="N/m^n")
     n: float = parameter("other", "exponent of the crush", unit="")
@@ -1145,6 +1148,12 @@ class Tabulated(_PiecewiseLinear):
             x, f = np.concatenate([[0.0], x]), np.concatenate([[0.0], f])
         object.__setattr__(self, "crush", tuple(x.tolist()))
         object.__setattr__(self, "force", tuple(f.tolist()))
+
+    def fit_notes(self):
+        """What a fit of this law is: the test's own curve, nothing searched."""
+        # `crashctl.fit` builds a tabulated law with `from_test`
+        return ["the law is the test's own loading curve (F = -m a against the crush up "
+                "to its maximum); nothing was searched"]
 
     @classmethod
     def from_curve(cls, crush, force, m):
