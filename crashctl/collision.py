@@ -227,8 +227,9 @@ def _vehicle(model, label):
         return None
     law = model.loading if isinstance(model, TwoPhase) else model
     if not getattr(law, "linear", True):
-        raise ModelError(f"vehicle {label}: {type(law).__name__} is a nonlinear law; collide "
-                         "solves linear structures exactly and does not take it")
+        raise ModelError(f"vehicle {label}: {type(law).__name__} is a nonlinear law; the "
+                         "linear pair (CollisionSystem) and collision_metrics take linear "
+                         "structures only (collide integrates a nonlinear one)")
     if isinstance(model, TwoPhase):
         if model.is_template:
             raise ModelError(f"vehicle {label} is {model!r}, a model family to fit; a collision "
@@ -1410,6 +1411,13 @@ class CollisionSystem:
 def collide(a, b, v_a, v_b=0.0, t=None):
     """Exact response of a head-on collision between two vehicles.
 
+    Linear structures, and two-phase ones, are solved exactly phase by
+    phase. Where a structure is a nonlinear law (staged, power-law,
+    rate-damper, tabulated; alone or unloading as a `TwoPhase`), the series
+    contact is integrated instead (`crashctl.collision_integrated`, to
+    rtol 1e-10); its partner must then be a nonlinear law too, or
+    `RIGID_BARRIER`.
+
     Parameters
     ----------
     a, b : CrashModel, TwoPhase or RIGID_BARRIER
@@ -1450,11 +1458,16 @@ def collide(a, b, v_a, v_b=0.0, t=None):
     >>> round(cc.to_kmh(r.a.velocity_after), 2), round(cc.to_kmh(-r.b.velocity_after), 2)
     (13.43, 36.57)
     """
-    va, vb = _vehicle(a, "a"), _vehicle(b, "b")
-    v_a, v_b = _speeds(va, vb, v_a, v_b)
-    if va is None:
+    from .collision_integrated import collide_integrated, integrates
+
+    if a is RIGID_BARRIER:
         raise ModelError("vehicle a is RIGID_BARRIER; put the moving vehicle first: "
                          "collide(car, RIGID_BARRIER, v)")
+    if integrates(a) or (b is not RIGID_BARRIER and integrates(b)):
+        v_a, v_b = _speeds(True, None if b is RIGID_BARRIER else True, v_a, v_b)
+        return collide_integrated(a, b, v_a, v_b, t)
+    va, vb = _vehicle(a, "a"), _vehicle(b, "b")
+    v_a, v_b = _speeds(va, vb, v_a, v_b)
     run = _Run(va, vb, v_a, v_b)
     t = run.default_time() if t is None else time_array(t)
     if t[0] < 0:
@@ -1519,6 +1532,9 @@ def _batch_side(model, params, label):
     else:
         raise ModelError(f"vehicle {label} of a collision sweep must be a linear crashctl model "
                          f"or model class, got {model!r}")
+    if not cls.linear:
+        raise ModelError(f"collision_metrics sweeps linear models; {cls.__name__} is a "
+                         "nonlinear law (collide integrates it, one collision at a time)")
     if cls.unloads != "structure" or cls.mass_velocities != {"m": 1}:
         raise ModelError(f"collision_metrics sweeps single-mass models; {cls.__name__} has "
                          "several masses (use collide)")

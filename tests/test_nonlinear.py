@@ -299,9 +299,16 @@ def test_compare_ranks_the_nonlinear_laws_with_the_linear_ones():
     assert comparison.best.name != "kelvin+unloading"
 
 
-def test_a_collision_refuses_a_nonlinear_law():
-    with pytest.raises(cc.ModelError, match="TwoStage is a nonlinear law"):
-        cc.collide(nonlinear_example("two-stage"), cc.RIGID_BARRIER, V0)
+def test_the_linear_collision_tools_refuse_a_nonlinear_law():
+    # collide integrates it (tests/test_collision_integrated.py); the linear pair and the
+    # collision sweep say what they take
+    from crashctl.collision import CollisionSystem, collision_metrics
+
+    law = nonlinear_example("two-stage")
+    with pytest.raises(cc.ModelError, match="TwoStage is a nonlinear law.*collide integrates"):
+        CollisionSystem(law, cc.RIGID_BARRIER)
+    with pytest.raises(cc.ModelError, match="TwoStage is a nonlinear law.*one collision at a"):
+        collision_metrics(law, cc.Kelvin(k=8e5, c=2e4, m=1500.0), V0)
 
 
 @pytest.fixture(scope="module")
