@@ -716,6 +716,9 @@ def _cmd_report(args, out, err, progress, argv):
         raise report.ReportError(f"{exc} with --force") from None
     if pair is not None:
         return _cmd_car_to_car(args, out, progress, argv, paths[0], pair)
+    for path in paths:
+        for warning in _one_vehicle_of_two(path):
+            print(f"crashctl: warning: {warning}", file=err, flush=True)
     _announce_compiling(args, err)
     # Reading, preparing and fitting take about a second; their progress lines are held
     # back until they succeed, so that a wrong file or parameter is reported on one line.
@@ -785,6 +788,20 @@ def _ev5_vehicles(path):
 
 
 _PARTNER_OPTIONS = ("partner_channel", "partner_v0", "partner_mass")
+
+
+def _one_vehicle_of_two(path):
+    """A warning for a test of two vehicles of which one pulse is on disk (a barrier report)."""
+    vehicles = _ev5_vehicles(path)
+    if vehicles is None or len(vehicles) < 2:
+        return []
+    with_pulse = [n for n, v in vehicles.items() if v["pulse"]]
+    if len(with_pulse) != 1:
+        return []
+    return [f"{path}: lists {len(vehicles)} vehicles, but only vehicle {with_pulse[0]}'s pulse is "
+            "on disk: reported as a barrier test of that vehicle, whose crush is then its "
+            "travel toward a partner that gives way; for a car-to-car report give the other "
+            "vehicle's test with --partner FILE"]
 
 
 def _car_to_car_kind(args, paths):

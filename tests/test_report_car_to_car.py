@@ -347,3 +347,17 @@ def test_car_to_car_api_checks_its_speeds(collision):
     test = report.CarToCar(a, b, v_b=cc.kmh(V_B))
     assert test.common_velocity == pytest.approx(
         np.interp(collision.time_of_common_velocity, t, collision.a.velocity), abs=1e-3)
+
+
+def test_a_barrier_report_of_one_vehicle_of_two_says_so(tmp_path, collision):
+    # vehicle 2's file missing: a barrier report of vehicle 1, with a warning that names
+    # the way to the car-to-car report (it may still fail: a struck car need not stop)
+    folder = write_ev5(tmp_path / "v99001", collision, with_b=False)
+    status, out, err = run("report", folder, "--cfc", "none", "--no-figures",
+                           "--models", "kelvin", "--out", tmp_path / "r")
+    warning = [line for line in err.splitlines() if line.startswith("crashctl: warning:")]
+    assert len(warning) == 1, err
+    assert "lists 2 vehicles, but only vehicle 1's pulse is on disk" in warning[0]
+    assert "--partner FILE" in warning[0]
+    assert err.index("crashctl: warning:") < (err.index("crashctl: error:")
+                                              if "crashctl: error:" in err else len(err))
