@@ -2,6 +2,7 @@
 accelerometers, per-signal statistics, and the errors of signals that do not fit the test."""
 
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -113,7 +114,7 @@ def test_signals_that_do_not_fit_the_test_are_refused(synthetic):
     with pytest.raises(FitError, match="must be a BarrierForce"):
         cc.fit("two-mass", response, force=response.barrier_force)
     with pytest.raises(FitError, match="force cannot be set"):
-        cc.fit("kelvin+unloading", response, force=force)
+        cc.fit("two-stage+unloading", response, force=force)
 
 
 def test_a_single_mass_model_fits_its_force_as_m_times_deceleration():
@@ -188,3 +189,81 @@ def test_the_engine_accelerometer_joins_crush_and_force():
     assert result.signal_units["a1"] == "m/s²"
     assert stats["a1"].rsquare > 0.3 and stats["force"].rsquare > 0.8
     assert "a1: RMSE" in result.report()
+
+
+# ---- two-phase models with a force record ----------------------------------------
+
+def _two_phase_truth():
+    return cc.TwoPhase(cc.TwoMass(m1=300.0, m2=1200.0, k1=8e5, k2=1.5e6, c1=1.2e4, c2=2e4),
+                       k_u=6e6, x_p=0.3)
+
+
+def test_a_two_phase_responses_barrier_force_carries_its_momentum():
+    # a fine grid: with x_p given the front's force jumps at the switch
+    t = np.arange(0.0, 0.3, 1e-6)
+    for model in (_two_phase_truth(),
+                  cc.TwoPhase(cc.Kelvin(k=4e5, c=2.5e4, m=1500.0), k_u=2e6)):
+        r = model.crash(15.0, t=t)
+        f = r.barrier_force
+        # the barrier's impulse is the change of the total momentum, m ΔV
+        assert trapezoid(f, t) == pytest.approx(model.total_mass * r.metrics.delta_v, rel=1e-5)
+        assert np.all(f[t > r.metrics.separation_time] == 0.0)
+    # the two-mass front: k1 x1 + c1 x1' until m2 stops, then k_u (x1 - x_p)
+    t = t[::100]
+    r = _two_phase_truth().crash(15.0, t=t)
+    s, before = r.switch, t <= r.switch["t_m"]
+    np.testing.assert_allclose(r.barrier_force[before],
+                               8e5 * r.output("x1")[before] + 1.2e4 * r.output("v1")[before])
+    unloading = (t > s["t_m"]) & (t <= s["t_sep"])
+    np.testing.assert_allclose(r.barrier_force[unloading],
+                               6e6 * (r.output("x1")[unloading] - 0.3))
+
+
+def test_two_mass_unloading_is_identified_from_crush_and_force():
+    truth = _two_phase_truth()
+    t = np.arange(0.0, 0.25, 1e-4)
+    r = truth.crash(15.0, t=t)
+    result = cc.fit("two-mass+unloading", r, force=cc.BarrierForce(t, r.barrier_force))
+    expected = {**truth.loading.parameters, "k_u": 6e6, "x_p": 0.3}
+    for k, v in expected.items():
+        assert result.parameters[k] == pytest.approx(v, rel=1e-6), k
+    assert set(result.statistics_by_signal) >= {"crush", "velocity", "force"}
+    assert result.statistics_by_signal["force"].rmse < 1e-6 * r.barrier_force.max()
+    assert result.signal_units["force"] == "N"
+    assert any("(crush, velocity and force)" in n for n in result.notes)
+    # the force tells the two equivalent loading sets apart: no note of a second one
+    assert not any("loading laws give the same loading response" in n for n in result.notes)
+
+
+#: the joint crush + force two-mass+unloading fits as the README gives them
+DOCUMENTED_TWO_PHASE = {
+    "10146": {"k2": 825510.0, "k_u": 8.58681, "rmse_crush": 0.0128452, "force_r2": 0.360365,
+              "rebound": 86.6},
+    "8545": {"k2": 1e-6, "k_u": 77353.6, "rmse_crush": 0.00869394, "force_r2": 0.554917,
+             "rebound": -17.1},
+}
+
+
+@pytest.mark.parametrize("name", sorted(DOCUMENTED_TWO_PHASE))
+def test_the_documented_two_phase_joint_fits_degenerate(name):
+    pulse, force = _real(name)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        result = cc.fit("two-mass+unloading", pulse, force=force)
+    expected = DOCUMENTED_TWO_PHASE[name]
+    p, stats = result.parameters, result.statistics_by_signal
+    # the front releases almost at once (k_u far below k1) and the force is poorly followed
+    assert p["k_u"] == pytest.approx(expected["k_u"], rel=1e-2)
+    assert p["k_u"] < 0.1 * p["k1"]
+    assert stats["crush"].rmse == pytest.approx(expected["rmse_crush"], rel=1e-3)
+    assert stats["force"].rsquare == pytest.approx(expected["force_r2"], abs=1e-3)
+    assert result.metrics["rebound_velocity"]["error_percent"] == pytest.approx(
+        expected["rebound"], abs=0.15)
+    if expected["k2"] < 1:
+        assert any(n.startswith("k2 ran to its search bound") for n in result.notes)
+    else:
+        assert p["k2"] == pytest.approx(expected["k2"], rel=1e-3)
+    text = " ".join((Path(__file__).resolve().parents[1] / "README.md").read_text(
+        encoding="utf-8").split())
+    assert f"R² {stats['force'].rsquare:.2f}" in text and \
+        f"{1e3 * stats['crush'].rmse:.1f} mm" in text, name

@@ -331,7 +331,8 @@ _NONLINEAR = _Fitter(_fit_nonlinear, options=tuple(k for k in _OPTIONS
                                                   if k not in ("mass_split", "force", "channels")),
                      refusal="a nonlinear law is fitted to the test's kinematics alone, with "
                              "a single mass")
-_TWO_PHASE = _Fitter(_fit_two_phase, options=("initial", "mass", "v0", "prepare"),
+_TWO_PHASE = _Fitter(_fit_two_phase, options=("initial", "mass", "v0", "prepare", "force",
+                                               "channels"),
                      refusal="a two-phase fit chooses its own windows and objective (loading on "
-                             "[0, t_m], unloading to separation) and fits the test's kinematics "
-                             "alone")
+                             "[0, t_m] to crush, velocity and any force or channels, unloading "
+                             "to separation)")

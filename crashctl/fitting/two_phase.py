@@ -14,11 +14,12 @@ from ..errors import FitError
 from ..metrics import COMPARED
 from ..models import TwoPhase, get_model
 from ..models.twophase import unloading_of
-from .problem import _SIGNALS, as_kinematics
-from .result import FitResult, _gof, _metric_errors
+from .problem import _SIGNALS, UNITS, as_kinematics, measured_signals
+from .result import FitResult, _gof, _metric_errors, measured_model_signal
 
 
-def fit_two_phase(loading, data, *, mass=None, v0=None, initial=None, prepare=True):
+def fit_two_phase(loading, data, *, mass=None, v0=None, initial=None, prepare=True,
+                  force=None, channels=None):
     """Fit a two-phase model (loading law, then elastic unloading) phase by phase.
 
     The loading law is fitted on [0, t_m] of the test with equal weights on
@@ -43,6 +44,11 @@ def fit_two_phase(loading, data, *, mass=None, v0=None, initial=None, prepare=Tr
         Starting point of the loading law (as for `crashctl.fit`).
     prepare : bool, optional
         Prepare a Pulse as `crashctl.fit` does (default True).
+    force, channels : optional
+        Further measured signals, as for `crashctl.fit`: the loading law is
+        fitted to them too (each weighing 1, scaled by its RMS, beside crush
+        and velocity), which is what identifies a two-mass loading law; the
+        fit's ``statistics_by_signal`` then hold them over the contact.
 
     Returns
     -------
@@ -70,13 +76,16 @@ def fit_two_phase(loading, data, *, mass=None, v0=None, initial=None, prepare=Tr
     if not (np.isfinite(tm_test) and np.isfinite(sep_test)):
         raise FitError("a two-phase fit needs a test that stops and separates in its record "
                        f"(t_m = {1e3 * tm_test:.4g} ms, separation = {1e3 * sep_test:.4g} ms)")
-    stage1 = fit(cls, kin, window="tm", objective="kinematics", mass=mass, v0=v0, initial=initial)
+    stage1 = fit(cls, kin, window="tm", objective="kinematics", mass=mass, v0=v0, initial=initial,
+                 force=force, channels=channels)
     law = stage1.model
     v0 = stage1.test.v0 if v0 is None else float(v0)
     seg = kin.window(tm_test, sep_test)
     # where several loading laws share the loading response, the unloading tells them apart
-    laws = [law] + [other for other in law.equivalents().values()
-                    if type(other) is type(law) and other != law]
+    # (unless further signals did already: then the loading fit's notes say what is left)
+    joint = force is not None or bool(channels)
+    laws = [law] + ([] if joint else [other for other in law.equivalents().values()
+                                      if type(other) is type(law) and other != law])
     fits = [_fit_unloading(other, kin, seg, v0) for other in laws]
     pick = min(range(len(fits)), key=lambda i: fits[i][0].cost)
     law = laws[pick]
@@ -88,6 +97,12 @@ def fit_two_phase(loading, data, *, mass=None, v0=None, initial=None, prepare=Tr
     n_par = stage1.statistics.p + 2
     stats = {s: _gof(getattr(kin, s)[contact], getattr(response, s)[contact], n_par)
              for s in _SIGNALS}
+    units = {s: UNITS[s] for s in _SIGNALS}
+    for m in measured_signals(cls, kin, kin.window(0.0, sep_test), force, channels,
+                              prepare=prepare):
+        # in the signal's own unit, the model's after the record's filter, over the contact
+        stats[m.name] = _gof(m.values, measured_model_signal(response, m)[contact], n_par)
+        units[m.name] = m.unit
     # standard errors of the unloading law from the Jacobian of its own stage
     J = best.jac
     try:
@@ -103,16 +118,19 @@ def fit_two_phase(loading, data, *, mass=None, v0=None, initial=None, prepare=Tr
     se = {**stage1.standard_errors, "k_u": float(se_unl[0]), "x_p": float(se_unl[1])}
     model_m = response.metrics
     metrics = _metric_errors(kin.metrics, {k: getattr(model_m, k) for k in COMPARED})
-    notes = [n for n in stage1.notes if not n.startswith("not identified")]
+    notes = [n for n in stage1.notes if joint or not n.startswith("not identified")]
     if len(laws) > 1:
         notes.append(f"{len(laws)} loading laws give the same loading response; the unloading "
                      f"phase fits {law!r} best")
-    notes.append(f"loading law fitted on 0–{tm_test:.4f} s (crush and velocity), unloading on "
+    fitted = [k for k, w in stage1.objective.items() if w]
+    signals = ", ".join(fitted[:-1]) + " and " + fitted[-1] if len(fitted) > 1 else fitted[0]
+    notes.append(f"loading law fitted on 0–{tm_test:.4f} s ({signals}), unloading on "
                  f"{tm_test:.4f}–{sep_test:.4f} s; x_p = {x_p:.4g} m, returned energy "
                  f"{0.5 * k_u * (d - x_p) ** 2 / stored:.3f} of the energy stored at maximum crush")
     return FitResult(model=model, parameters=params, standard_errors=se, statistics=stats["crush"],
-                     statistics_by_signal=stats, window=(0.0, float(sep_test)), window_rule="two-phase",
-                     objective={"crush": 1.0, "velocity": 1.0}, coefficients=stage1.coefficients,
+                     statistics_by_signal=stats, signal_units=units, window=(0.0, float(sep_test)),
+                     window_rule="two-phase", objective=dict(stage1.objective),
+                     coefficients=stage1.coefficients,
                      equivalents=stage1.equivalents, constraints=stage1.constraints,
                      notes=tuple(notes), response=response, test=kin, metrics=metrics,
                      starts=stage1.starts + len(starts), iterations=stage1.iterations + best.nfev,

@@ -415,6 +415,23 @@ class TwoPhaseResponse(Kinematics):
     def initial_energy(self):
         return 0.5 * self.model.m * self.v0 ** 2
 
+    @property
+    def barrier_force(self):
+        """The force between the structure and the barrier [N], compression positive.
+
+        A single-mass loading law: m·(−a) (its junctions are massless); a
+        two-mass one: the front element's, k1 x1 + c1 x1' while loading,
+        k_u (x1 − x_p) while unloading; zero after separation.
+
+        Examples
+        --------
+        >>> import crashctl as cc
+        >>> r = cc.TwoPhase(cc.Kelvin(k=4e5, c=2.5e4, m=1500.0), k_u=2e6).crash(15.0)
+        >>> round(float(r.barrier_force[0]))      # the damper's c·v0 at impact
+        375000
+        """
+        return self.model._unloading.barrier_force(self)
+
     @cached_property
     def _energies(self):
         return self.model._unloading.energies(self)
@@ -511,6 +528,14 @@ class _Unloading:
         Raises `ModelError` for a law under which contact never ends.
         """
         raise NotImplementedError
+
+    def barrier_force(self, response):
+        """The force between the structure and the barrier [N] over the response's time.
+
+        A single-mass structure's junctions are massless: the force on the
+        barrier is the force on the car, m·(−a), zero after separation.
+        """
+        return -response.model.m * response.acceleration
 
 
 class _WholeStructure(_Unloading):
@@ -800,6 +825,14 @@ class _FrontElement(_Unloading):
         Z[:, unl] = self.states(A_u, z_m - off, tau[unl]) + off[:, None]
         Z[:, free] = self.states(self.free_matrix, z_s, tau[free] - tau_s)
         return Z[2], Z[3]
+
+    def barrier_force(self, response):
+        """The front element's force on the barrier [N]: k1 x1 + c1 x1' while loading,
+        k_u (x1 − x_p) while unloading, zero after separation."""
+        s, law, t = response.switch, self.law, response.time
+        x1, v1 = response.output("x1"), response.output("v1")
+        return np.where(t <= s["t_m"], law.k1 * x1 + law.c1 * v1,
+                        np.where(t <= s["t_sep"], s["k_u"] * (x1 - s["x_p"]), 0.0))
 
     def trajectory(self, model, v0, t, s):
         """Crush, velocity, acceleration of m2, the extra outputs and the states at times t."""
