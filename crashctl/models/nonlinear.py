@@ -343,7 +343,7 @@ def _compiled():
     path = _cache_locator()
     if path is not None and not any(f.startswith("nonlinear._pwl_kernel")
                                     for f in (os.listdir(path) if os.path.isdir(path) else ())):
-        print("crashctl: compiling the piecewise-linear kernel once (about 10 s)...",
+        print("crashctl: compiling the piecewise-linear kernel once (later runs load it)...",
               file=sys.stderr, flush=True)
     g = globals()
     # callees first: a compiled caller resolves them through this module's globals
