@@ -57,6 +57,7 @@ import numpy as np
 
 from . import modal
 from ._validation import time_array
+from .collision_integrated import integrated_run, integrates
 from .defaults import MAX_SAMPLES, RESPONSE_SAMPLES, SAMPLES_PER_PERIOD
 from .errors import ModelError
 from .kinematics import Kinematics
@@ -67,7 +68,8 @@ from .models.twophase import TwoPhase, _resolve_law, unloading_of
 from .units import G0
 
 __all__ = ["RIGID_BARRIER", "collide", "CollisionSystem", "CollisionResponse",
-           "VehicleResponse", "collision_metrics", "CollisionMetrics", "VehicleMetrics"]
+           "IntegratedCollisionResponse", "VehicleResponse", "collision_metrics",
+           "CollisionMetrics", "VehicleMetrics"]
 
 
 class _RigidBarrier:
@@ -1408,6 +1410,131 @@ class CollisionSystem:
 # ---------------------------------------------------------------------------
 # the public entry points
 
+class IntegratedCollisionResponse(CollisionResponse):
+    """A collision with a nonlinear law: the integrated response, with every quantity
+    of `CollisionResponse` (``system`` is None).
+
+    Made by `collide` from the dense solution of
+    `crashctl.collision_integrated.integrated_run`; its samples, energies
+    and metrics are read off that solution (the peak force refined on it).
+    """
+
+    def __init__(self, run, t):
+        self._run = run
+        self.time_input = t
+        Z, force, rates = run.states(t)
+        self._Z, self._force = Z, force
+        va, vb = run.va, run.vb
+        mass_b = vb.mass if vb is not None else np.inf
+        mu = 1.0 / (1.0 / va.mass + 1.0 / mass_b)
+        samples = {"a": dict(crush=Z[2], velocity=Z[0], acceleration=-force / va.mass)}
+        if vb is not None:
+            samples["b"] = dict(crush=Z[3], velocity=Z[1], acceleration=-force / vb.mass)
+        delta = sum(samples[s]["crush"] for s in run.sides)
+        vc = sum(samples[s]["velocity"] for s in run.sides)
+        rel_acc = sum(samples[s]["acceleration"] for s in run.sides)
+        sigma = Z[0] - rates[0]
+        samples["relative"] = dict(crush=delta, velocity=vc, acceleration=rel_acc,
+                                   force=force, sigma=sigma)
+        self._samples = samples
+        extra = {f"{s}_{k}": samples[s][k] for s in run.sides
+                 for k in ("crush", "velocity", "acceleration")}
+        extra["contact_force"] = force
+        extra["interface_velocity"] = sigma
+        Kinematics.__init__(self, t, delta, vc, rel_acc, v0=run.v_a + run.v_b, mass=mu,
+                            extra=extra, title="Collision of " + " and ".join(
+                                repr(v.model) if v is not None else "RIGID_BARRIER"
+                                for v in (va, vb)), sysname="collision")
+        self.reduced_mass = mu
+        self.a = VehicleResponse(self, "a")
+        self.b = VehicleResponse(self, "b") if vb is not None else None
+        self.system = None
+
+    def _work(self, side, t, Z):
+        """Stored, dissipated and kinetic energy of one side at times t with states Z."""
+        run = self._run
+        vehicle = run.vehicle(side)
+        index = 2 if side == "a" else 3
+        stored = np.empty(t.size)
+        saved = vehicle.unloading
+        try:
+            for k, (t0, t1, _, laws) in enumerate(run.segments):
+                mask = (t <= t1) if k == 0 else (t > t0) & (t <= t1)
+                vehicle.unloading = laws[side]
+                stored[mask] = [vehicle.stored(y) for y in Z[index, mask]]
+            free = t > run.t_sep if np.isfinite(run.t_sep) else np.zeros(t.size, bool)
+            if free.any():
+                vehicle.unloading = run.segments[-1][3][side]
+                stored[free] = vehicle.stored(run.z_sep[index])
+        finally:
+            vehicle.unloading = saved
+        dissipated = np.array(Z[4 if side == "a" else 5], float)
+        for when, energy in run.plastic[side]:
+            dissipated[t > when] += energy
+        velocity = Z[0 if side == "a" else 1]
+        return dict(stored=stored, dissipated=dissipated, work=stored + dissipated,
+                    kinetic=0.5 * vehicle.mass * velocity ** 2,
+                    momentum=vehicle.mass * velocity)
+
+    @cached_property
+    def _energies(self):
+        return {s: self._work(s, self.time, self._Z) for s in self._run.sides}
+
+    def _after(self):
+        run = self._run
+        if not np.isfinite(run.t_sep):
+            return {s: np.nan for s in run.sides}
+        return {s: float(run.z_sep[0 if s == "a" else 1]) for s in run.sides}
+
+    def _energy_at(self, side, when):
+        if not np.isfinite(when):
+            return np.nan
+        run = self._run
+        Z, _, _ = run.states([when])
+        return float(self._work(side, np.array([when]), Z)["work"][0])
+
+    @cached_property
+    def metrics(self):
+        run = self._run
+        v0 = self.v0
+        after = self._after()
+        if np.isfinite(run.t_sep):
+            v_reb = sum(after.values())
+            v_reb = v_reb if v_reb < -1e-12 * v0 else 0.0
+            e = _elastic_restitution(abs(v_reb) / v0)
+            dv = v0 - v_reb
+        else:
+            v_reb = e = dv = np.nan
+        peak_f, t_peak = run.peak_force
+        inverse = sum(1.0 / run.vehicle(s).mass for s in run.sides)
+        E = 0.5 * self.mass * v0 ** 2
+        return CrashMetrics(
+            v0=v0, mass=self.mass, max_crush=run.max_mutual, time_of_max_crush=run.t_c,
+            separation_time=run.t_sep, rebound_velocity=v_reb, restitution=e, delta_v=dv,
+            peak_deceleration=peak_f * inverse, time_of_peak_deceleration=t_peak,
+            mean_deceleration=dv / run.t_sep if np.isfinite(run.t_sep) else np.nan,
+            energy_absorbed=E,
+            energy_dissipated=(1 - e * e) * E if np.isfinite(e) else np.nan)
+
+    @cached_property
+    def _vehicle_metrics(self):
+        run = self._run
+        after = self._after()
+        peak_f, t_peak = run.peak_force
+        out = {}
+        for s in run.sides:
+            vehicle = run.vehicle(s)
+            t_max, C = run.max_crush[s]
+            speed = run.v_a if s == "a" else run.v_b
+            out[s] = dict(max_crush=C, time_of_max_crush=t_max,
+                          delta_v=speed - after[s] if np.isfinite(after[s]) else np.nan,
+                          velocity_after=after[s], peak_deceleration=peak_f / vehicle.mass,
+                          time_of_peak_deceleration=t_peak,
+                          absorbed_energy=self._energy_at(s, run.t_c),
+                          energy_dissipated=self._energy_at(s, run.t_sep))
+        return out
+
+
 def collide(a, b, v_a, v_b=0.0, t=None):
     """Exact response of a head-on collision between two vehicles.
 
@@ -1458,22 +1585,25 @@ def collide(a, b, v_a, v_b=0.0, t=None):
     >>> round(cc.to_kmh(r.a.velocity_after), 2), round(cc.to_kmh(-r.b.velocity_after), 2)
     (13.43, 36.57)
     """
-    from .collision_integrated import collide_integrated, integrates
-
     if a is RIGID_BARRIER:
         raise ModelError("vehicle a is RIGID_BARRIER; put the moving vehicle first: "
                          "collide(car, RIGID_BARRIER, v)")
-    if integrates(a) or (b is not RIGID_BARRIER and integrates(b)):
+    integrated = integrates(a) or (b is not RIGID_BARRIER and integrates(b))
+    if integrated:
         v_a, v_b = _speeds(True, None if b is RIGID_BARRIER else True, v_a, v_b)
-        return collide_integrated(a, b, v_a, v_b, t)
-    va, vb = _vehicle(a, "a"), _vehicle(b, "b")
-    v_a, v_b = _speeds(va, vb, v_a, v_b)
-    run = _Run(va, vb, v_a, v_b)
-    t = run.default_time() if t is None else time_array(t)
-    if t[0] < 0:
-        raise ModelError(f"collision times must be >= 0 (t = 0 is first contact), "
-                         f"got t[0] = {t[0]}")
-    return CollisionResponse(run, t)
+        run = integrated_run(a, None if b is RIGID_BARRIER else b, v_a, v_b)
+    else:
+        va, vb = _vehicle(a, "a"), _vehicle(b, "b")
+        v_a, v_b = _speeds(va, vb, v_a, v_b)
+        run = _Run(va, vb, v_a, v_b)
+    if t is None:
+        t = run.default_time()
+    else:
+        t = time_array(t)
+        if t[0] < 0:
+            raise ModelError(f"collision times must be >= 0 (t = 0 is first contact), "
+                             f"got t[0] = {t[0]}")
+    return (IntegratedCollisionResponse if integrated else CollisionResponse)(run, t)
 
 
 @dataclass(frozen=True)

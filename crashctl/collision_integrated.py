@@ -24,8 +24,9 @@ Contact ends when F returns to zero after the common velocity.
 The states (velocities, crushes, the energy each damper has dissipated)
 are integrated by `scipy.integrate.solve_ivp` (Radau, rtol 1e-10: a
 near-zero damper makes the split stiff) from event to event, each event
-located on the dense output; the samples, energies and metrics come from
-that dense solution, and after separation both vehicles fly free.
+located on the dense output; after separation both vehicles fly free.
+This module holds the numerics only; `crashctl.collision` makes the
+response (`IntegratedCollisionResponse`) from them.
 """
 
 import math
@@ -35,13 +36,8 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq, minimize_scalar
 
-from ._validation import time_array
-from .collision import RIGID_BARRIER, CollisionResponse, VehicleResponse
 from .defaults import RESPONSE_SAMPLES
 from .errors import ModelError
-from .kinematics import Kinematics
-from .metrics import CrashMetrics
-from .models.events import restitution as _elastic_restitution
 from .models.twophase import TwoPhase, _resolve_law
 
 #: relative tolerance of the integration
@@ -161,6 +157,11 @@ class _IntegratedRun:
 
     def vehicle(self, side):
         return self.va if side == "a" else self.vb
+
+    def default_time(self):
+        """Impact to 1.25 × the end of contact (or of the integration)."""
+        end = self.t_sep if np.isfinite(self.t_sep) else self.segments[-1][1]
+        return np.linspace(0.0, 1.25 * end, RESPONSE_SAMPLES)
 
     # -- the contact ---------------------------------------------------------------
     def split(self, z):
@@ -352,161 +353,32 @@ def _bracket(closing):
     return -1e3 * span, 1e3 * span
 
 
-def collide_integrated(a, b, v_a, v_b=0.0, t=None):
-    """The integrated response of a collision in which a structure is a nonlinear law.
+def integrated_run(a, b, v_a, v_b=0.0):
+    """The integrated contact of vehicle `a` with `b` (None: the rigid barrier).
 
-    `crashctl.collide` calls it for such a pair, after checking the speeds.
+    `crashctl.collide` calls it for a pair with a nonlinear law, after
+    checking the speeds, and makes its response from it.
 
     Parameters
     ----------
-    a, b : NonlinearModel, TwoPhase of one, or RIGID_BARRIER (b only)
+    a, b : NonlinearModel or TwoPhase of one (b may be None)
         The vehicles.
     v_a, v_b : float
         Their speeds toward each other at impact [m/s].
-    t : array_like, optional
-        Times [s] from first contact; default: to 1.25 × the end of contact.
 
     Returns
     -------
-    IntegratedCollisionResponse
+    _IntegratedRun
+        The phases' dense solutions, the events (``t_c``, ``max_mutual``,
+        ``t_sep``, ``max_crush``), the switches to unloading and the
+        plastic work, and `states` at any times.
 
     Examples
     --------
     >>> import crashctl as cc
     >>> law = cc.TwoStage(k1=5e5, k2=2e6, d1=0.4, c=1.5e4, m=1500.0)
-    >>> r = collide_integrated(law, cc.RIGID_BARRIER, 15.0)
-    >>> bool(abs(r.max_mutual_crush - law.crash(15.0).max_crush) < 1e-9)
+    >>> run = integrated_run(law, None, 15.0)
+    >>> bool(abs(run.max_mutual - law.crash(15.0).max_crush) < 1e-9)
     True
     """
-    sa = _Side(a, "a")
-    sb = None if b is RIGID_BARRIER else _Side(b, "b")
-    run = _IntegratedRun(sa, sb, v_a, v_b)
-    if t is None:
-        end = run.t_sep if np.isfinite(run.t_sep) else run.segments[-1][1]
-        t = np.linspace(0.0, 1.25 * end, RESPONSE_SAMPLES)
-    else:
-        t = time_array(t)
-        if t[0] < 0:
-            raise ModelError(f"collision times must be >= 0 (t = 0 is first contact), "
-                             f"got t[0] = {t[0]}")
-    return IntegratedCollisionResponse(run, t)
-
-
-class IntegratedCollisionResponse(CollisionResponse):
-    """A collision with a nonlinear law: the integrated response, with every quantity
-    of `crashctl.collision.CollisionResponse` (``system`` is None)."""
-
-    def __init__(self, run, t):
-        self._run = run
-        self.time_input = t
-        Z, force, rates = run.states(t)
-        self._Z, self._force = Z, force
-        va, vb = run.va, run.vb
-        mass_b = vb.mass if vb is not None else np.inf
-        mu = 1.0 / (1.0 / va.mass + 1.0 / mass_b)
-        samples = {"a": dict(crush=Z[2], velocity=Z[0], acceleration=-force / va.mass)}
-        if vb is not None:
-            samples["b"] = dict(crush=Z[3], velocity=Z[1], acceleration=-force / vb.mass)
-        delta = sum(samples[s]["crush"] for s in run.sides)
-        vc = sum(samples[s]["velocity"] for s in run.sides)
-        rel_acc = sum(samples[s]["acceleration"] for s in run.sides)
-        sigma = Z[0] - rates[0]
-        samples["relative"] = dict(crush=delta, velocity=vc, acceleration=rel_acc,
-                                   force=force, sigma=sigma)
-        self._samples = samples
-        extra = {f"{s}_{k}": samples[s][k] for s in run.sides
-                 for k in ("crush", "velocity", "acceleration")}
-        extra["contact_force"] = force
-        extra["interface_velocity"] = sigma
-        Kinematics.__init__(self, t, delta, vc, rel_acc, v0=run.v_a + run.v_b, mass=mu,
-                            extra=extra, title="Collision of " + " and ".join(
-                                repr(v.model) if v is not None else "RIGID_BARRIER"
-                                for v in (va, vb)), sysname="collision")
-        self.reduced_mass = mu
-        self.a = VehicleResponse(self, "a")
-        self.b = VehicleResponse(self, "b") if vb is not None else None
-        self.system = None
-
-    def _work(self, side, t, Z):
-        """Stored, dissipated and kinetic energy of one side at times t with states Z."""
-        run = self._run
-        vehicle = run.vehicle(side)
-        index = 2 if side == "a" else 3
-        stored = np.empty(t.size)
-        saved = vehicle.unloading
-        try:
-            for k, (t0, t1, _, laws) in enumerate(run.segments):
-                mask = (t <= t1) if k == 0 else (t > t0) & (t <= t1)
-                vehicle.unloading = laws[side]
-                stored[mask] = [vehicle.stored(y) for y in Z[index, mask]]
-            free = t > run.t_sep if np.isfinite(run.t_sep) else np.zeros(t.size, bool)
-            if free.any():
-                vehicle.unloading = run.segments[-1][3][side]
-                stored[free] = vehicle.stored(run.z_sep[index])
-        finally:
-            vehicle.unloading = saved
-        dissipated = np.array(Z[4 if side == "a" else 5], float)
-        for when, energy in run.plastic[side]:
-            dissipated[t > when] += energy
-        velocity = Z[0 if side == "a" else 1]
-        return dict(stored=stored, dissipated=dissipated, work=stored + dissipated,
-                    kinetic=0.5 * vehicle.mass * velocity ** 2,
-                    momentum=vehicle.mass * velocity)
-
-    @cached_property
-    def _energies(self):
-        return {s: self._work(s, self.time, self._Z) for s in self._run.sides}
-
-    def _after(self):
-        run = self._run
-        if not np.isfinite(run.t_sep):
-            return {s: np.nan for s in run.sides}
-        return {s: float(run.z_sep[0 if s == "a" else 1]) for s in run.sides}
-
-    def _energy_at(self, side, when):
-        if not np.isfinite(when):
-            return np.nan
-        run = self._run
-        Z, _, _ = run.states([when])
-        return float(self._work(side, np.array([when]), Z)["work"][0])
-
-    @cached_property
-    def metrics(self):
-        run = self._run
-        v0 = self.v0
-        after = self._after()
-        if np.isfinite(run.t_sep):
-            v_reb = sum(after.values())
-            v_reb = v_reb if v_reb < -1e-12 * v0 else 0.0
-            e = _elastic_restitution(abs(v_reb) / v0)
-            dv = v0 - v_reb
-        else:
-            v_reb = e = dv = np.nan
-        peak_f, t_peak = run.peak_force
-        inverse = sum(1.0 / run.vehicle(s).mass for s in run.sides)
-        E = 0.5 * self.mass * v0 ** 2
-        return CrashMetrics(
-            v0=v0, mass=self.mass, max_crush=run.max_mutual, time_of_max_crush=run.t_c,
-            separation_time=run.t_sep, rebound_velocity=v_reb, restitution=e, delta_v=dv,
-            peak_deceleration=peak_f * inverse, time_of_peak_deceleration=t_peak,
-            mean_deceleration=dv / run.t_sep if np.isfinite(run.t_sep) else np.nan,
-            energy_absorbed=E,
-            energy_dissipated=(1 - e * e) * E if np.isfinite(e) else np.nan)
-
-    @cached_property
-    def _vehicle_metrics(self):
-        run = self._run
-        after = self._after()
-        peak_f, t_peak = run.peak_force
-        out = {}
-        for s in run.sides:
-            vehicle = run.vehicle(s)
-            t_max, C = run.max_crush[s]
-            speed = run.v_a if s == "a" else run.v_b
-            out[s] = dict(max_crush=C, time_of_max_crush=t_max,
-                          delta_v=speed - after[s] if np.isfinite(after[s]) else np.nan,
-                          velocity_after=after[s], peak_deceleration=peak_f / vehicle.mass,
-                          time_of_peak_deceleration=t_peak,
-                          absorbed_energy=self._energy_at(s, run.t_c),
-                          energy_dissipated=self._energy_at(s, run.t_sep))
-        return out
+    return _IntegratedRun(_Side(a, "a"), None if b is None else _Side(b, "b"), v_a, v_b)

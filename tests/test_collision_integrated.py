@@ -8,7 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import crashctl as cc
-from crashctl.collision_integrated import IntegratedCollisionResponse, integrates
+from crashctl.collision import IntegratedCollisionResponse
+from crashctl.collision_integrated import integrates
 
 #: a Kelvin structure and the one-stage staged law that is the same structure
 KELVINS = ((6e5, 2e4, 1500.0), (9e5, 3e4, 2200.0))
