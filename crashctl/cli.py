@@ -1842,6 +1842,21 @@ def _one_line(text):
     return " ".join(part.strip() for part in str(text).splitlines() if part.strip())
 
 
+#: the library's words for what a user gives, in the command line's: its flags and units
+_FLAG_WORDS = (("give one (v0=, in m/s)", "give one with --v0 (e.g. --v0 56kmh)"),
+               ("give one (mass=, in kg)", "give one with --mass (e.g. --mass 1719kg)"),
+               ("give one channel (channel=)", "give one --channel"),
+               ("(sign=)", "(--sign)"))
+
+
+def _in_flags(message):
+    """A library message as the command line says it."""
+    message = str(message)
+    for library, flags in _FLAG_WORDS:
+        message = message.replace(library, flags)
+    return message
+
+
 def main(argv=None, *, stdout=None, stderr=None):
     """Run the ``crashctl`` command; returns the exit status (0 ok, 2 error).
 
@@ -1876,7 +1891,7 @@ def main(argv=None, *, stdout=None, stderr=None):
     debug = "--debug" in argv
 
     def fail(message):
-        print(f"crashctl: error: {_one_line(message)}", file=err)
+        print(f"crashctl: error: {_one_line(_in_flags(message))}", file=err)
         return 2
 
     try:
@@ -1894,7 +1909,7 @@ def main(argv=None, *, stdout=None, stderr=None):
 
     def progress(message):
         if not quiet:
-            print(f"crashctl: {message}", file=err, flush=True)
+            print(f"crashctl: {_in_flags(message)}", file=err, flush=True)
 
     try:
         with warnings.catch_warnings():

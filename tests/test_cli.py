@@ -531,6 +531,18 @@ def test_wrong_formats_are_one_line(tmp_path, monkeypatch):
                           "below 10 x CFC")
 
 
+def test_library_messages_name_arguments_and_the_command_line_its_flags(tmp_path):
+    # the library says v0= (SI units); the command line translates into its flags
+    path = tmp_path / "nospeed.csv"
+    path.write_text("time,acceleration\n0.0,0.0\n0.001,-1.0\n0.002,0.0\n")
+    with pytest.raises(ValueError, match=r"give one \(v0=, in m/s\)") as info:
+        cc.io.prepare_test(cc.read_csv(path), cfc=None)
+    assert "--" not in str(info.value)
+    assert_one_line_error(*run("fit", path, "--cfc", "none"), "give one with --v0 (e.g. --v0 56kmh)")
+    assert_one_line_error(*run("fit", path, "--cfc", "none", "--v0", "30kmh"),
+                          "give one with --mass (e.g. --mass 1719kg)")
+
+
 def test_help_and_version():
     status, out, err = run("--help")
     assert status == 0 and "report" in out and "57.09kmh" in out

@@ -176,7 +176,7 @@ def read_test(path, *, channel=None, average=False, unit=None, time_unit="s", ti
     if suffix in (".csv", ".tsv", ".txt", ".dat", ".tab"):
         col = "acceleration" if channel is None else channel
         if isinstance(col, list):
-            raise CrashDataError("a table has one acceleration column; give one --channel", p)
+            raise CrashDataError("a table has one acceleration column; give one channel (channel=)", p)
         return read_csv(p, acceleration=col, **table), source
     if first.startswith("-----") or "|" in first:
         return read_nhtsa(p, channel, average=average, unit=unit), source
@@ -266,14 +266,14 @@ def _prepare(pulse, v0, mass, sign, cfc, progress):
         pulse = pulse.with_mass(mass)
     if pulse.v0 is None:
         raise ValueError(f"{pulse.source or 'the test'}: no impact speed in the file; give one "
-                         "with --v0 (e.g. --v0 56kmh)")
+                         "(v0=, in m/s)")
     if pulse.mass is None:
         raise ValueError(f"{pulse.source or 'the test'}: no test mass in the file; give one "
-                         "with --mass (kg)")
+                         "(mass=, in kg)")
     before = len(pulse.channel.history)
     pulse = pulse.with_sign(sign)
     if len(pulse.channel.history) > before:
-        progress("sign flipped so that the pulse decelerates the car (--sign)")
+        progress("sign flipped so that the pulse decelerates the car (sign=)")
     tol = 1e-6 * float(np.median(np.diff(pulse.time)))
     if (pulse.time < -tol).any():
         pulse = pulse.remove_bias(0.0)
