@@ -127,7 +127,7 @@ def _linear(model):
 
 def _is_system(model):
     # a nonlinear law has the protocol's crush_tf too, which refuses it
-    return (not isinstance(model, type) and getattr(model, "linear", False)
+    return (not isinstance(model, type) and getattr(model, "linear", True)
             and callable(getattr(model, "crush_tf", None)))
 
 
