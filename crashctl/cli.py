@@ -773,18 +773,10 @@ def _barrier(args, pulse, progress):
 
 
 def _ev5_vehicles(path):
-    """The vehicles of an NHTSA test given as its folder or .EV5 (None for anything else)."""
-    from .io.nhtsa import nhtsa_vehicles
+    """The vehicles of an NHTSA test given as its folder, .EV5 or .zip (None for anything else)."""
+    from .io.crashtest import vehicles_of
 
-    if path is None or str(path).lower().startswith("builtin"):
-        return None
-    p = Path(path)
-    if p.is_dir():
-        if not any(e.suffix.lower() == ".ev5" and e.is_file() for e in p.iterdir()):
-            return None
-    elif p.suffix.lower() != ".ev5" or not p.is_file():
-        return None
-    return nhtsa_vehicles(p)
+    return vehicles_of(path)
 
 
 _PARTNER_OPTIONS = ("partner_channel", "partner_v0", "partner_mass")
@@ -865,7 +857,7 @@ def _car_to_car_vehicle(pulse, speed, mass, args, progress, *, what, speed_flag,
 
 def _cmd_car_to_car(args, out, progress, argv, path, kind):
     from . import report
-    from .io import read_nhtsa, read_test
+    from .io import read_test
 
     held = []
     options = _read_options(args)
@@ -877,8 +869,8 @@ def _cmd_car_to_car(args, out, progress, argv, path, kind):
                              f"({', '.join(map(str, numbers))}); a car-to-car report takes two")
         pulses = []
         for number, channel in zip(numbers, (args.channel, args.partner_channel)):
-            pulse = read_nhtsa(path, channel, average=args.average, unit=args.unit,
-                               vehicle=number)
+            pulse, _ = read_test(path, channel=channel, average=args.average, unit=args.unit,
+                                 vehicle=number)
             held.append(f"read {path}, vehicle {number} — {_describe(pulse)}")
             # a speed of 0 recorded for a vehicle is a vehicle at rest, which a pulse
             # (whose speed is positive) cannot carry

@@ -361,3 +361,33 @@ def test_a_barrier_report_of_one_vehicle_of_two_says_so(tmp_path, collision):
     assert "--partner FILE" in warning[0]
     assert err.index("crashctl: warning:") < (err.index("crashctl: error:")
                                               if "crashctl: error:" in err else len(err))
+
+
+def test_a_zipped_two_vehicle_download_is_a_car_to_car_test(tmp_path, collision):
+    # NHTSA downloads come as archives: the same test zipped gives the same report
+    import zipfile
+
+    from crashctl.io import read_test
+    from crashctl.io.crashtest import vehicles_of
+
+    folder = write_ev5(tmp_path / "v99001", collision)
+    archive = tmp_path / "v99001.zip"
+    with zipfile.ZipFile(archive, "w") as z:
+        for f in sorted(folder.iterdir()):
+            z.write(f, f"v99001/{f.name}")
+    assert vehicles_of(archive) == nhtsa_vehicles(folder)
+    b, source = read_test(archive, vehicle=2)
+    assert b.v0 == pytest.approx(cc.kmh(V_B)) and b.mass == CAR_B.m
+    np.testing.assert_array_equal(b.acceleration, read_nhtsa(folder, vehicle=2).acceleration)
+    status, out, err = run("report", archive, "--out", tmp_path / "z", "--cfc", "none",
+                           "--no-figures")
+    assert status == 0, err
+    zipped = results(tmp_path / "z")
+    assert zipped["kind"] == "car-to-car"
+    status, out, err = run("report", folder, "--out", tmp_path / "f", "--cfc", "none",
+                           "--no-figures")
+    assert status == 0, err
+    assert zipped["collision"] == results(tmp_path / "f")["collision"]
+    # a vehicle number of a format that holds one is refused, naming the file
+    with pytest.raises(cc.CrashDataError, match="v99001.093.*vehicle = 2 picks a vehicle"):
+        read_test(folder / "v99001.093", vehicle=2)

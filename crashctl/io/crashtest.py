@@ -19,7 +19,7 @@ from . import builtin
 from .builtin import BUILTIN
 from .common import _Archive, _listdir, _MissingFileError, _read_bytes, _stat_regular
 from .mme import read_mme
-from .nhtsa import read_nhtsa
+from .nhtsa import nhtsa_vehicles, read_nhtsa
 from .table import read_csv
 
 __all__ = ["read_test", "prepare_test", "BUILTIN", "BUILTIN_TESTS"]
@@ -52,19 +52,68 @@ def _holds_mme(folder):
                                   for f in _listdir(e)) for e in entries)
 
 
-def _read_nhtsa_archive(archive, names, channel, average, unit):
+def _read_nhtsa_archive(archive, names, channel, average, unit, vehicle=None, what=None):
     """An NHTSA test from the files `names` of an archive, unpacked into a temporary folder.
 
-    Errors name the files inside the archive, ``archive.zip!v10146/v10146.093``.
+    ``what(folder)`` is what is read there (default: the pulse, by
+    `read_nhtsa`). Errors name the files inside the archive,
+    ``archive.zip!v10146/v10146.093``.
     """
     with tempfile.TemporaryDirectory(prefix="crashctl-zip-") as tmp:
         files = archive.extract(names, tmp)
         specs = sorted(f for f in files if f.suffix.lower() == ".ev5")
         target = (specs or sorted(files))[0].parent
         try:
-            return read_nhtsa(target, channel, average=average, unit=unit)
+            if what is not None:
+                return what(target)
+            return read_nhtsa(target, channel, average=average, unit=unit, vehicle=vehicle)
         except CrashDataError as exc:
             raise _in_archive(exc, tmp, archive) from None
+
+
+def vehicles_of(path):
+    """The vehicles an NHTSA test lists, for a folder, an ``.EV5`` or a .zip of one.
+
+    As `crashctl.io.nhtsa.nhtsa_vehicles` (vehicle number → mass, speed,
+    whether its pulse is on disk); None for a path that is no NHTSA test
+    with a specification (another format, a single channel file, the
+    built-in word).
+
+    Parameters
+    ----------
+    path : str or path-like
+
+    Returns
+    -------
+    dict or None
+
+    Examples
+    --------
+    >>> from crashctl import datasets
+    >>> list(vehicles_of(datasets.path()))
+    [1]
+    >>> vehicles_of("builtin") is None
+    True
+    """
+    if path is None or str(path).lower().startswith(BUILTIN):
+        return None
+    p = Path(path)
+    if p.is_dir():
+        if not any(e.suffix.lower() == ".ev5" and e.is_file() for e in _listdir(p)):
+            return None
+        return nhtsa_vehicles(p)
+    suffix = p.suffix.lower()
+    if suffix == ".ev5" and p.is_file():
+        return nhtsa_vehicles(p)
+    if suffix == ".zip" and p.is_file():
+        with _Archive(p) as archive:
+            if any(n.lower().endswith(".mme") for n in archive.members):
+                return None
+            names = [n for n in archive.members if _is_nhtsa_file(n)]
+            if not any(n.lower().endswith(".ev5") for n in names):
+                return None
+            return _read_nhtsa_archive(archive, names, None, False, None, what=nhtsa_vehicles)
+    return None
 
 
 def _in_archive(exc, tmp, archive):
@@ -80,7 +129,8 @@ def _in_archive(exc, tmp, archive):
     return CrashDataError(inside(exc.reason), path, exc.line)
 
 
-def read_test(path, *, channel=None, average=False, unit=None, time_unit="s", time_column="time"):
+def read_test(path, *, channel=None, average=False, unit=None, time_unit="s", time_column="time",
+              vehicle=None):
     """Read a crash test from a file or folder, telling its format by extension and content.
 
     Parameters
@@ -103,6 +153,9 @@ def read_test(path, *, channel=None, average=False, unit=None, time_unit="s", ti
         Time unit of a table.
     time_column : str or int, default 'time'
         Time column of a table.
+    vehicle : int, optional
+        For an NHTSA test of two vehicles, the vehicle whose pulse is read
+        (as `crashctl.read_nhtsa`); other formats hold one.
 
     Returns
     -------
@@ -128,23 +181,29 @@ def read_test(path, *, channel=None, average=False, unit=None, time_unit="s", ti
     """
     if path is None or str(path) == BUILTIN:
         ch = 93 if channel is None else channel
-        return read_nhtsa(builtin.folder(), ch, average=average), builtin.LABEL
+        return read_nhtsa(builtin.folder(), ch, average=average, vehicle=vehicle), builtin.LABEL
     if isinstance(path, str) and path.lower().startswith(BUILTIN + ":"):
+        if vehicle not in (None, 1):
+            raise CrashDataError(f"{path} is a test of one vehicle; vehicle = {vehicle!r}")
         return _builtin_test(path, channel, average)
     source = str(path)
     p = Path(path)
     if not p.exists():
         raise _MissingFileError("no such file or folder", p)
+    if vehicle is not None and vehicles_of(p) is None:
+        raise CrashDataError(f"vehicle = {vehicle!r} picks a vehicle of an NHTSA test with its "
+                             "specification (a folder, .EV5 or .zip with one), and this is none "
+                             "(a channel file or a table holds one vehicle)", p)
     table = dict(time=time_column, unit="g" if unit is None else unit, time_unit=time_unit)
     if p.is_dir():
         names = [c.name for c in _listdir(p) if c.is_file()]
         lower = [n.lower() for n in names]
         if any(n.endswith(".ev5") for n in lower):
-            return read_nhtsa(p, channel, average=average, unit=unit), source
+            return read_nhtsa(p, channel, average=average, unit=unit, vehicle=vehicle), source
         if any(n.endswith(".mme") for n in lower):
             return read_mme(p, channel), source
         if any(_NHTSA_CHANNEL.match(n) for n in names):
-            return read_nhtsa(p, channel, average=average, unit=unit), source
+            return read_nhtsa(p, channel, average=average, unit=unit, vehicle=vehicle), source
         if _holds_mme(p):
             return read_mme(p, channel), source
         raise CrashDataError("cannot tell the format of this folder: it holds no NHTSA test "
@@ -152,7 +211,7 @@ def read_test(path, *, channel=None, average=False, unit=None, time_unit="s", ti
     _stat_regular(p)            # a FIFO or a device is refused before anything opens it
     suffix = p.suffix.lower()
     if suffix == ".ev5":
-        return read_nhtsa(p, channel, average=average, unit=unit), source
+        return read_nhtsa(p, channel, average=average, unit=unit, vehicle=vehicle), source
     if suffix == ".mme":
         return read_mme(p, channel), source
     if suffix == ".zip":
@@ -160,7 +219,7 @@ def read_test(path, *, channel=None, average=False, unit=None, time_unit="s", ti
             is_mme = any(n.lower().endswith(".mme") for n in archive.members)
             nhtsa = [n for n in archive.members if _is_nhtsa_file(n)]
             if not is_mme and nhtsa:
-                pulse = _read_nhtsa_archive(archive, nhtsa, channel, average, unit)
+                pulse = _read_nhtsa_archive(archive, nhtsa, channel, average, unit, vehicle)
                 return dataclasses.replace(pulse, source=source), source
             if not is_mme:
                 raise CrashDataError(f"the zip archive holds neither an ISO-MME test (.mme) "
@@ -172,14 +231,14 @@ def read_test(path, *, channel=None, average=False, unit=None, time_unit="s", ti
             # an ISO-MME channel file Channel/<test>.NNN: read the test it belongs to
             root = p.parent.parent if p.parent.name.lower() == "channel" else p.parent
             return read_mme(root, int(suffix[1:]) if channel is None else channel), source
-        return read_nhtsa(p, channel, average=average, unit=unit), source
+        return read_nhtsa(p, channel, average=average, unit=unit, vehicle=vehicle), source
     if suffix in (".csv", ".tsv", ".txt", ".dat", ".tab"):
         col = "acceleration" if channel is None else channel
         if isinstance(col, list):
             raise CrashDataError("a table has one acceleration column; give one channel (channel=)", p)
         return read_csv(p, acceleration=col, **table), source
     if first.startswith("-----") or "|" in first:
-        return read_nhtsa(p, channel, average=average, unit=unit), source
+        return read_nhtsa(p, channel, average=average, unit=unit, vehicle=vehicle), source
     if _MME_FIRST_LINE.match(first):
         return read_mme(p, channel), source
     col = "acceleration" if channel is None else channel
