@@ -4,7 +4,7 @@ law's own exact barrier crash; then momentum, energy balance and mirror symmetry
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import crashctl as cc
@@ -86,7 +86,9 @@ def _balance(r, masses, speeds):
     e0 = sum(0.5 * m * v * v for m, v in zip(masses, speeds))
     total = sum(v.kinetic_energy + v.structure_energy for v in (r.a, r.b))
     momentum = masses[0] * r.a.velocity - masses[1] * r.b.velocity
-    return np.abs(total - e0).max() / e0, np.abs(momentum - momentum[0]).max() / abs(momentum[0])
+    # against the momenta's scale: the pair's total can be zero (equal and opposite)
+    scale = masses[0] * speeds[0] + masses[1] * speeds[1]
+    return np.abs(total - e0).max() / e0, np.abs(momentum - momentum[0]).max() / scale
 
 
 def test_momentum_energy_and_mirror_of_two_different_laws():
@@ -107,6 +109,7 @@ def test_momentum_energy_and_mirror_of_two_different_laws():
 
 
 @settings(max_examples=8, deadline=None)
+@example(k1=2e5, ratio=1.0, d1=0.5, c=100.0, m_b=3000.0, v=5.0)   # zero total momentum
 @given(k1=st.floats(2e5, 3e6), ratio=st.floats(0.05, 5.0), d1=st.floats(0.1, 0.6),
        c=st.floats(1e2, 5e4), m_b=st.floats(800.0, 3000.0), v=st.floats(5.0, 25.0))
 def test_property_staged_pairs_conserve_momentum_and_energy(k1, ratio, d1, c, m_b, v):

@@ -356,3 +356,24 @@ def test_a_staged_fit_says_which_parameters_the_data_do_not_determine():
     notes = [n for n in result.notes if n.startswith("not determined by the data")]
     assert any(": k2 = " in n for n in notes) and any(": c = " in n for n in notes)
     assert not any(": k1 = " in n or ": d1 = " in n for n in notes)
+
+
+def test_the_acceleration_is_compared_after_the_tests_filter():
+    from crashctl.filters import cfc_filter_from_rest
+    from crashctl.fitting.result import _gof
+
+    pulse = cc.datasets.nhtsa_10146()                 # CFC 60
+    result = cc.fit("two-stage", pulse, objective="all")
+    test = result.test
+    model = result.model.crash(test.v0, t=test.time)
+    dt = test.time[1] - test.time[0]
+    filtered = cfc_filter_from_rest(model.acceleration, dt, 60.0)
+    stats = result.statistics_by_signal["acceleration"]
+    assert stats.sse == pytest.approx(_gof(test.acceleration, filtered, 4).sse, rel=1e-9)
+    # the raw model acceleration would be a different, larger misfit
+    assert _gof(test.acceleration, model.acceleration, 4).sse > 1.01 * stats.sse
+    # noise-free kinematics record no filter: the truth is recovered with the acceleration
+    truth = TwoStage(k1=2e5, k2=1.2e6, d1=0.3, c=1e4, m=1500.0)
+    exact = cc.fit("two-stage", truth.crash(15.0, t=np.arange(0.0, 0.15, 1e-4)), objective="all")
+    for k, v in truth.parameters.items():
+        assert exact.parameters[k] == pytest.approx(v, rel=1e-6), k

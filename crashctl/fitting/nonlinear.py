@@ -25,8 +25,10 @@ import numpy as np
 from ..errors import FitError, ModelError
 from ..metrics import COMPARED
 from .. import modal
-from .problem import _SIGNALS, as_kinematics, fit_window, objective_weights
-from .result import FitResult, _contact_gof, _gof, _metric_errors, determination_notes
+from ..filters import _memory, cfc_filter_from_rest
+from .problem import _SIGNALS, as_kinematics, filter_class, fit_window, objective_weights
+from .result import (FitResult, _contact_gof, _gof, _metric_errors, determination_notes,
+                     filtered_acceleration)
 from .starts import _kelvin_guess
 
 __all__ = ["fit_nonlinear"]
@@ -165,6 +167,22 @@ def fit_nonlinear(cls, data, *, window="end", objective="crush", weights=None, i
                           for s in signals])
     t = np.ascontiguousarray(seg.time)
     dt = modal._uniform_step(t) or 0.0
+    # the test's acceleration is filtered: the model's is compared after the same filter,
+    # computed from impact to past the window (the filter looks both ways), on every sample
+    test_cfc = filter_class(data, prepare=prepare)
+    cfc = test_cfc if weights.get("acceleration", 0) > 0 else None
+    grid = inside = None
+    if cfc is not None:
+        if not dt:
+            raise FitError(f"the model's acceleration is filtered like the test's (CFC {cfc:g}), "
+                           "which needs uniformly sampled data; the test's samples are not "
+                           "evenly spaced")
+        before = int(round(float(t[0]) / dt))
+        after = min(_memory(dt, cfc), int(round((float(kin.time[-1]) - float(t[-1])) / dt)))
+        grid = np.ascontiguousarray(np.maximum(float(t[0]) + dt * np.arange(-before, t.size + after),
+                                               0.0))
+        inside = slice(before, before + t.size)
+    accel = signals.index("acceleration") if cfc is not None else None
 
     def residuals(stride=1):
         """The weighted residuals on every `stride`-th sample, as a function of theta."""
@@ -173,15 +191,22 @@ def fit_nonlinear(cls, data, *, window="end", objective="crush", weights=None, i
         bad = np.full(goal.size, 1e3)
         # a thinned uniform grid is uniform too, with a longer step
         step = dt * stride
+        # the starts are ranked and refined unfiltered on the thinned record, as a linear fit's
+        filtered = cfc is not None and stride == 1
 
         weight = scale[:, None]
 
         def f(theta):
             try:
-                y = cls._signals_of(search.params(theta), v0, ts, step)
+                if filtered:
+                    y = np.array(cls._signals_of(search.params(theta), v0, grid, dt)[rows])
+                    y[accel] = cfc_filter_from_rest(y[accel], dt, cfc)
+                    y = y[:, inside]
+                else:
+                    y = cls._signals_of(search.params(theta), v0, ts, step)[rows]
             except (ModelError, ValueError, ArithmeticError):
                 return bad
-            r = ((y[rows] - goal) * weight).ravel()
+            r = ((y - goal) * weight).ravel()
             return r if math.isfinite(r @ r) else bad
 
         return f
@@ -194,7 +219,7 @@ def fit_nonlinear(cls, data, *, window="end", objective="crush", weights=None, i
                                             initial)
         model = cls(**search.params(theta))
     return _nonlinear_result(model, search, theta, jac, residuals()(theta) if P else None, kin,
-                             seg, (start, stop), rule, weights, v0, n_starts, nfev)
+                             seg, (start, stop), rule, weights, v0, n_starts, nfev, test_cfc)
 
 
 #: samples of the thinned record that the starts are ranked and first refined on
@@ -293,7 +318,7 @@ _STEP = float(np.sqrt(np.finfo(float).eps))
 
 
 def _nonlinear_result(model, search, theta, jac, r, kin, seg, window, rule, weights, v0,
-                      n_starts, nfev):
+                      n_starts, nfev, cfc=None):
     """The FitResult of a nonlinear law at its optimum (standard errors by the delta method)."""
     P = theta.size
     params = dict(model.parameters)
@@ -324,7 +349,12 @@ def _nonlinear_result(model, search, theta, jac, r, kin, seg, window, rule, weig
     notes += determination_notes(search.names, params, se, skip=at_bound)
     response = model.crash(v0, t=kin.time)
     inside = (kin.time >= seg.time[0]) & (kin.time <= seg.time[-1])
-    stats = {s: _gof(getattr(seg, s), getattr(response, s)[inside], P) for s in _SIGNALS}
+    # the model's acceleration after the test's filter, as the fit compared it
+    if cfc is not None and modal._uniform_step(kin.time) is None:
+        cfc = None
+    model_signals = {"crush": response.crush, "velocity": response.velocity,
+                     "acceleration": filtered_acceleration(response, cfc)}
+    stats = {s: _gof(getattr(seg, s), model_signals[s][inside], P) for s in _SIGNALS}
     ev = model.events(v0)
     model_m = {k: ev[k] for k in COMPARED}
     return FitResult(model=model, parameters=params, standard_errors=se, statistics=stats["crush"],
