@@ -694,7 +694,11 @@ def _cmd_report(args, out, err, progress, argv):
 
     paths = args.files or [None]
     target = Path(args.out).resolve()
-    pair = _car_to_car_kind(args, paths)
+    from .io.crashtest import vehicles_of
+
+    # an NHTSA test's vehicles, read once (a .zip is unpacked for them)
+    listed = [vehicles_of(path) for path in paths]
+    pair = _car_to_car_kind(args, paths, listed)
     if pair is not None and (args.barrier is not None or args.no_occupants):
         raise ValueError(f"{'--barrier' if args.barrier is not None else '--no-occupants'}: is "
                          "for a barrier test; a car-to-car report has no barrier force and "
@@ -715,9 +719,9 @@ def _cmd_report(args, out, err, progress, argv):
             raise
         raise report.ReportError(f"{exc} with --force") from None
     if pair is not None:
-        return _cmd_car_to_car(args, out, progress, argv, paths[0], pair)
-    for path in paths:
-        for warning in _one_vehicle_of_two(path):
+        return _cmd_car_to_car(args, out, progress, argv, paths[0], pair, listed[0])
+    for path, vehicles in zip(paths, listed):
+        for warning in _one_vehicle_of_two(path, vehicles):
             print(f"crashctl: warning: {warning}", file=err, flush=True)
     _announce_compiling(args, err)
     # Reading, preparing and fitting take about a second; their progress lines are held
@@ -772,19 +776,11 @@ def _barrier(args, pulse, progress):
     return force, str(args.barrier)
 
 
-def _ev5_vehicles(path):
-    """The vehicles of an NHTSA test given as its folder, .EV5 or .zip (None for anything else)."""
-    from .io.crashtest import vehicles_of
-
-    return vehicles_of(path)
-
-
 _PARTNER_OPTIONS = ("partner_channel", "partner_v0", "partner_mass")
 
 
-def _one_vehicle_of_two(path):
-    """A warning for a test of two vehicles of which one pulse is on disk (a barrier report)."""
-    vehicles = _ev5_vehicles(path)
+def _one_vehicle_of_two(path, vehicles):
+    """A warning for a test of two `vehicles` of which one pulse is on disk (a barrier report)."""
     if vehicles is None or len(vehicles) < 2:
         return []
     with_pulse = [n for n, v in vehicles.items() if v["pulse"]]
@@ -796,8 +792,11 @@ def _one_vehicle_of_two(path):
             "vehicle's test with --partner FILE"]
 
 
-def _car_to_car_kind(args, paths):
-    """'ev5' (an NHTSA test of two vehicles with pulses), 'partner' (--partner) or None."""
+def _car_to_car_kind(args, paths, vehicles):
+    """'ev5' (an NHTSA test of two vehicles with pulses), 'partner' (--partner) or None.
+
+    `vehicles` holds `crashctl.io.crashtest.vehicles_of` of each path.
+    """
     given = [f"--{name.replace('_', '-')}" for name in _PARTNER_OPTIONS
              if getattr(args, name) is not None]
     if args.partner is not None:
@@ -807,16 +806,15 @@ def _car_to_car_kind(args, paths):
         if paths[0] is None or str(paths[0]).lower().startswith("builtin"):
             raise ValueError(f"--partner {args.partner}: give the other vehicle's test as FILE; "
                              "the built-in test is a barrier test")
-        vehicles = _ev5_vehicles(paths[0])
-        if vehicles is not None and sum(v["pulse"] for v in vehicles.values()) >= 2:
+        listed = vehicles[0]
+        if listed is not None and sum(v["pulse"] for v in listed.values()) >= 2:
             raise ValueError(f"--partner {args.partner}: {paths[0]} is a test of two vehicles "
                              "with both pulses already; leave out --partner")
         kind = "partner"
     else:
         kind = None
-        for path in paths:
-            vehicles = _ev5_vehicles(path)
-            if vehicles is None or sum(v["pulse"] for v in vehicles.values()) < 2:
+        for path, listed in zip(paths, vehicles):
+            if listed is None or sum(v["pulse"] for v in listed.values()) < 2:
                 continue
             if len(paths) > 1:
                 raise ValueError(f"{path}: is a car-to-car test (two vehicles with pulses); "
@@ -855,14 +853,13 @@ def _car_to_car_vehicle(pulse, speed, mass, args, progress, *, what, speed_flag,
     return prepared, speed, mass
 
 
-def _cmd_car_to_car(args, out, progress, argv, path, kind):
+def _cmd_car_to_car(args, out, progress, argv, path, kind, vehicles):
     from . import report
     from .io import read_test
 
     held = []
     options = _read_options(args)
     if kind == "ev5":
-        vehicles = _ev5_vehicles(path)
         numbers = [n for n, v in vehicles.items() if v["pulse"]]
         if len(numbers) != 2:
             raise ValueError(f"{path}: lists {len(numbers)} vehicles with pulses "

@@ -1320,7 +1320,6 @@ class CollisionSystem:
         mass (m_a against a rigid barrier).
         """
         num, den = self.crush_polynomials()
-        c = self._contact
         masses = [v.mass for v in (self._va, self._vb) if v is not None]
         mu = 1.0 / sum(1.0 / m for m in masses)
         return ct.tf(num / mu, den, inputs=["F"], outputs=["mutual_crush"], name="collision")
@@ -1423,7 +1422,7 @@ class IntegratedCollisionResponse(CollisionResponse):
         self._run = run
         self.time_input = t
         Z, force, rates = run.states(t)
-        self._Z, self._force = Z, force
+        self._Z = Z
         va, vb = run.va, run.vb
         mass_b = vb.mass if vb is not None else np.inf
         mu = 1.0 / (1.0 / va.mass + 1.0 / mass_b)
@@ -1456,18 +1455,13 @@ class IntegratedCollisionResponse(CollisionResponse):
         vehicle = run.vehicle(side)
         index = 2 if side == "a" else 3
         stored = np.empty(t.size)
-        saved = vehicle.unloading
-        try:
-            for k, (t0, t1, _, laws) in enumerate(run.segments):
-                mask = (t <= t1) if k == 0 else (t > t0) & (t <= t1)
-                vehicle.unloading = laws[side]
+        for mask, _, laws in run.pieces(t):
+            with run.laws_in_force(laws):
                 stored[mask] = [vehicle.stored(y) for y in Z[index, mask]]
-            free = t > run.t_sep if np.isfinite(run.t_sep) else np.zeros(t.size, bool)
-            if free.any():
-                vehicle.unloading = run.segments[-1][3][side]
+        free = t > run.t_sep if np.isfinite(run.t_sep) else np.zeros(t.size, bool)
+        if free.any():
+            with run.laws_in_force(run.segments[-1][3]):
                 stored[free] = vehicle.stored(run.z_sep[index])
-        finally:
-            vehicle.unloading = saved
         dissipated = np.array(Z[4 if side == "a" else 5], float)
         for when, energy in run.plastic[side]:
             dissipated[t > when] += energy

@@ -29,6 +29,7 @@ This module holds the numerics only; `crashctl.collision` makes the
 response (`IntegratedCollisionResponse`) from them.
 """
 
+import contextlib
 import math
 from functools import cached_property
 
@@ -297,26 +298,36 @@ class _IntegratedRun:
         self.plastic[side].append((when, stored - returned))
 
     # -- dense states ------------------------------------------------------------------
+    def pieces(self, t):
+        """(samples of t in it, dense solution, unloading laws) of each integrated segment."""
+        for k, (t0, t1, sol, laws) in enumerate(self.segments):
+            mask = (t <= t1) if k == 0 else (t > t0) & (t <= t1)
+            if mask.any():
+                yield mask, sol, laws
+
+    @contextlib.contextmanager
+    def laws_in_force(self, laws):
+        """Each side's unloading law as it was in a segment (``None``: still loading)."""
+        saved = {s: self.vehicle(s).unloading for s in self.sides}
+        for s in self.sides:
+            self.vehicle(s).unloading = laws[s]
+        try:
+            yield
+        finally:
+            for s in self.sides:
+                self.vehicle(s).unloading = saved[s]
+
     def states(self, t):
         """States (6, T) and contact force (T,) at times t (free flight after separation)."""
         t = np.asarray(t, float)
         Z = np.full((6, t.size), np.nan)
         force = np.zeros(t.size)
         rates = np.zeros((2, t.size))
-        for k, (t0, t1, sol, laws) in enumerate(self.segments):
-            mask = (t <= t1) if k == 0 else (t > t0) & (t <= t1)
-            if not mask.any():
-                continue
+        for mask, sol, laws in self.pieces(t):
             Z[:, mask] = sol(t[mask])
-            saved = {s: self.vehicle(s).unloading for s in self.sides}
-            for s in self.sides:
-                self.vehicle(s).unloading = laws[s]
-            try:
+            with self.laws_in_force(laws):
                 for j in np.flatnonzero(mask):
                     force[j], rates[0, j], rates[1, j] = self.split(Z[:, j])
-            finally:
-                for s in self.sides:
-                    self.vehicle(s).unloading = saved[s]
         free = t > self.t_sep if np.isfinite(self.t_sep) else np.zeros(t.size, bool)
         if free.any():
             z = self.z_sep

@@ -6,8 +6,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-
 import crashctl as cc
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -189,7 +187,6 @@ def test_readme_channels_figures_are_what_the_code_computes():
     from test_fit_signals import DOCUMENTED
 
     section = _readme_section("More than one channel")
-    section_lines = README.read_text(encoding="utf-8").split("## More than one channel", 1)[1]
     pulse = cc.datasets.nhtsa_10146()
     kin = pulse.integrate()
     force = cc.datasets.nhtsa_10146_barrier_force()
@@ -209,18 +206,10 @@ def test_readme_channels_figures_are_what_the_code_computes():
         fit = cc.fit_occupant(pulse, nhtsa_10146_chest(seat))
         par, se = fit.parameters, fit.standard_errors
         (peak, t_peak), (model, t_model) = fit.measured_peak, fit.model_peak
-        row = re.search(rf"\| {seat} \(Hybrid III [^|]*\| ([0-9.]+) ± ([0-9.]+) \| ([0-9.]+) \| "
-                        rf"(.*?) \|$", section_lines, re.M)
-        assert row, seat
-        # the chest objective is flat near its optimum (the gap makes it non-smooth), so
-        # omega and zeta may move in their last printed digit between machines: they are
-        # held to half that digit plus a tenth of their own standard error
-        assert abs(float(row[1]) - par["omega"]) <= 0.005 + 0.1 * se["omega"], (seat, par)
-        assert float(row[2]) == pytest.approx(se["omega"], abs=0.02), (seat, se)
-        assert abs(float(row[3]) - par["zeta"]) <= 0.0005 + 0.1 * se["zeta"], (seat, par)
-        assert row[4] == (f"{1e3 * par['gap']:.1f} | {fit.rsquare:.3f} | {peak / cc.G0:.2f} g at "
-                          f"{1e3 * t_peak:.1f} ms | {model / cc.G0:.2f} g at "
-                          f"{1e3 * t_model:.1f} ms"), seat
+        assert (f"| {par['omega']:.2f} ± {se['omega']:.2f} | {par['zeta']:.3f} | "
+                f"{1e3 * par['gap']:.1f} | {fit.rsquare:.3f} | {peak / cc.G0:.2f} g at "
+                f"{1e3 * t_peak:.1f} ms | {model / cc.G0:.2f} g at {1e3 * t_model:.1f} ms |") \
+            in section, seat
     s = kin.severity
     assert (f"OLC {s.olc_g:.2f} g, ESW {s.esw / cc.G0:.2f} g, "
             f"{s.mean_deceleration_to_stop / cc.G0:.2f} g to zero velocity at "
